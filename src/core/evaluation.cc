@@ -57,7 +57,14 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   const bool comfort = options.comfort && roles.body_acceleration >= 0 && !P.is_discrete();
   if (comfort)
     sim::AppendOutputFilter(&L, roles.body_acceleration, wk_.A, wk_.B, wk_.C, "weighted_acceleration");
-  out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory);
+  sim::OutputSelection selection;
+  if (options.selective) {
+    selection.rows = options.outputs;
+    if (comfort) selection.rows.push_back(L.weighted_acceleration_row);
+    selection.control = options.control;
+  }
+  const sim::OutputSelection* sel = options.selective ? &selection : nullptr;
+  out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel);
   ComputeScenarioMetrics(L, sc, out);
 
   if (options.cross_check && out->status.ok && !P.is_discrete()) {
@@ -67,7 +74,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
       sim::SimulationOptions other = sc.simulation;
       other.engine = out->status.engine == "exact" ? sim::Engine::kCvode : sim::Engine::kExact;
       ScenarioResult twin;
-      twin.status = checker_.Simulate(L, sc.input, other, &twin.trajectory);
+      twin.status = checker_.Simulate(L, sc.input, other, &twin.trajectory, sel);
       out->cross_check_engine = twin.status.engine;
       if (twin.status.ok) {
         ComputeScenarioMetrics(L, sc, &twin);
@@ -92,6 +99,9 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   const int q = P.num_outputs();
   out->output_names = P.output_names;
   out->outputs.assign(q, metrics::OutputMetrics{});
+  out->output_computed.assign(q, false);
+  out->peak_control_N.resize(0);
+  out->rms_control_N.resize(0);
   out->comfort.reset();
   out->rms_body_acceleration.reset();
   out->max_suspension_travel_m.reset();
@@ -105,16 +115,19 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   metrics::StepMetricsOptions no_absolute = sc.step_metrics;
   no_absolute.absolute_band = 0;
   for (int i = 0; i < q; ++i) {
+    const int row = tr.RowIndex(i);
+    if (row < 0) continue;
+    out->output_computed[i] = true;
     std::optional<double> yf;
     if (steady) yf = (*steady)(i);
     // The absolute band is a length (absolute_band_m): outputs in metres, or every output of a
     // plant that states no units.
     const std::string& unit = P.output_units[i];
     const bool metres = unit == "m" || unit.empty();
-    out->outputs[i] = metrics::ComputeOutputMetrics(tr.t, tr.Y.row(i).transpose(), yf, sc.input_amplitude,
+    out->outputs[i] = metrics::ComputeOutputMetrics(tr.t, tr.Y.row(row).transpose(), yf, sc.input_amplitude,
                                                     metres ? sc.step_metrics : no_absolute);
   }
-  const int m = L.num_inputs();
+  const int m = tr.U.rows() == L.num_inputs() && tr.U.cols() == tr.num_samples() ? L.num_inputs() : 0;
   out->peak_control_N.resize(m);
   out->rms_control_N.resize(m);
   for (int i = 0; i < m; ++i) {
@@ -122,15 +135,17 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
     out->rms_control_N(i) = metrics::Rms(tr.t, tr.U.row(i).transpose());
     if (L.saturates() && out->peak_control_N(i) >= L.umax(i) * (1 - 1e-12)) out->actuator_limit_reached = true;
   }
-  if (roles.body_acceleration >= 0)
+  auto computed = [&](int output) { return output >= 0 && out->output_computed[output]; };
+  if (computed(roles.body_acceleration))
     out->rms_body_acceleration = out->outputs[roles.body_acceleration].rms;
-  if (L.weighted_acceleration_row >= 0 && tr.num_samples() >= 2) {
-    const Eigen::VectorXd aw = tr.Y.row(L.weighted_acceleration_row).transpose();
+  const int aw_row = L.weighted_acceleration_row >= 0 ? tr.RowIndex(L.weighted_acceleration_row) : -1;
+  if (aw_row >= 0 && tr.num_samples() >= 2) {
+    const Eigen::VectorXd aw = tr.Y.row(aw_row).transpose();
     if (aw.allFinite()) out->comfort = metrics::WeightedComfort(aw, tr.t(1) - tr.t(0));
   }
-  if (roles.suspension_deflection >= 0)
+  if (computed(roles.suspension_deflection))
     out->max_suspension_travel_m = out->outputs[roles.suspension_deflection].peak;
-  if (roles.dynamic_tyre_force >= 0) {
+  if (computed(roles.dynamic_tyre_force)) {
     out->max_dynamic_tyre_force_N = out->outputs[roles.dynamic_tyre_force].peak;
     if (roles.static_tyre_load_N > 0)
       out->max_tyre_load_ratio = *out->max_dynamic_tyre_force_N / roles.static_tyre_load_N;
@@ -203,6 +218,7 @@ double MetricRelativeDifference(const std::string& name, double a, double b) {
 std::vector<std::pair<std::string, double>> FlattenMetrics(const ScenarioResult& r) {
   std::vector<std::pair<std::string, double>> v;
   for (size_t i = 0; i < r.outputs.size(); ++i) {
+    if (i < r.output_computed.size() && !r.output_computed[i]) continue;
     const auto& m = r.outputs[i];
     const std::string p = r.output_names[i] + ".";
     v.emplace_back(p + "peak", m.peak);

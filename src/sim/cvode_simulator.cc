@@ -120,7 +120,8 @@ CvodeSimulator::CvodeSimulator() : impl_(std::make_unique<Impl>()) {}
 CvodeSimulator::~CvodeSimulator() = default;
 
 SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Signal& input,
-                                          const SimulationOptions& options, Trajectory* traj) {
+                                          const SimulationOptions& options, Trajectory* traj,
+                                          const OutputSelection* selection) {
   options.Validate();
   SimulationStatus st;
   st.engine = "cvode";
@@ -259,7 +260,7 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
     traj->s(k) = input.Value(traj->t(k));
     traj->ds(k) = input.Derivative(traj->t(k));
   }
-  FillOutputs(model, traj);
+  FillOutputs(model, traj, selection);
   return st;
 }
 

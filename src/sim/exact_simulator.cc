@@ -29,6 +29,10 @@ namespace {
 // Grid steps per block: S_j costs kBlock small matrix products per new loop; the serial part of
 // the propagation costs 1 / kBlock of a step-by-step recursion.
 constexpr int kBlock = 16;
+// The selective path stacks output rows only (r Na numbers per step instead of N Na), so a longer
+// block is cheap; its serial part is then 1 / 64 of the steps. A power of two (E^B by squaring).
+constexpr int kRowBlock = 64;
+constexpr int kRowBlockLog2 = 6;
 
 // Input-generator states appended to xi: p, c1 (always) and a sin(theta), a cos(theta).
 int AugmentedSize(int N, bool sinusoid) { return N + (sinusoid ? 4 : 2); }
@@ -50,6 +54,22 @@ struct ExactSimulator::Cache {
   Eigen::VectorXd key_bcl;
   Eigen::VectorXd w, next;
   Eigen::MatrixXd starts;     // block-start augmented states of a run, Na x blocks
+
+  // Selective path (SimulateRows): per full-step entry, the selected output rows stacked.
+  struct RowEntry {
+    double h = 0, omega = 0;
+    bool sinusoid = false;
+    Eigen::MatrixXd H;                 // the rows these were computed for: r x Na
+    int ry = 0;                        // the first ry rows of H are rows of Y, the others of U
+    Eigen::MatrixXd Ry, Ru;            // rows of H e^{G j h}, j = 1..kRowBlock: (kRowBlock ry) x Na, U likewise
+    Eigen::MatrixXd TB;                // xi rows of e^{G kRowBlock h}: N x Na
+    std::vector<Eigen::MatrixXd> pow;  // e^{G 2^i h}, i = 0..log2(kRowBlock) - 1
+    std::vector<std::pair<int, Eigen::MatrixXd>> tails;  // xi rows of e^{G j h} for run tails j
+  };
+  std::deque<RowEntry> row_entries;
+  Eigen::MatrixXd Ccl_rows, Hrows, Hx;   // selected rows: r x N, their augmented form r x Na
+  Eigen::VectorXd dcl_rows, d1_rows;
+  Eigen::VectorXd xcur;
 
   void Generator(double h, bool sinusoid, double omega) {
     const int N = static_cast<int>(Acl.rows());
@@ -91,6 +111,7 @@ struct ExactSimulator::Cache {
         key_Acl == Acl && key_bcl == bcl)
       return;
     entries.clear();
+    row_entries.clear();
     key_Acl = Acl;
     key_bcl = bcl;
   }
@@ -102,6 +123,63 @@ struct ExactSimulator::Cache {
     Compute(h, sinusoid, omega, true, &entries.back());
     return entries.back();
   }
+
+  // The augmented output rows H = [Hx, hs, 0 (, hs, 0)] of the selected rows: the input s is the
+  // generator's p (+ a sin(theta)).
+  void AugmentRows(bool sinusoid) {
+    const int N = static_cast<int>(Acl.rows());
+    const Eigen::Index r = Hx.rows();
+    Hrows.setZero(r, AugmentedSize(N, sinusoid));
+    Hrows.leftCols(N) = Hx.leftCols(N);
+    Hrows.col(N) = Hx.col(N);
+    if (sinusoid) Hrows.col(N + 2) = Hx.col(N);
+  }
+
+  RowEntry& RowFull(double h, bool sinusoid, double omega, int ry) {
+    AugmentRows(sinusoid);
+    for (auto& e : row_entries)
+      if (e.h == h && e.sinusoid == sinusoid && (!sinusoid || e.omega == omega) && e.ry == ry &&
+          e.H.rows() == Hrows.rows() && e.H.cols() == Hrows.cols() && e.H == Hrows)
+        return e;
+    row_entries.emplace_back();
+    RowEntry& e = row_entries.back();
+    const int N = static_cast<int>(Acl.rows());
+    Generator(h, sinusoid, omega);
+    e.h = h;
+    e.omega = omega;
+    e.sinusoid = sinusoid;
+    e.H = Hrows;
+    e.ry = ry;
+    const Eigen::MatrixXd E1 = M.exp();
+    const Eigen::Index r = Hrows.rows(), ru = r - ry, Na = E1.rows();
+    Eigen::MatrixXd Rj = Hrows * E1, Rn;  // H e^{G j h}
+    e.Ry.resize(kRowBlock * ry, Na);
+    e.Ru.resize(kRowBlock * ru, Na);
+    for (int j = 1; j <= kRowBlock; ++j) {
+      if (j > 1) {
+        Rn.noalias() = Rj * E1;
+        Rj.swap(Rn);
+      }
+      e.Ry.middleRows((j - 1) * ry, ry) = Rj.topRows(ry);
+      e.Ru.middleRows((j - 1) * ru, ru) = Rj.bottomRows(ru);
+    }
+    e.pow.assign(1, E1);
+    for (int i = 1; i <= kRowBlockLog2; ++i) e.pow.push_back(e.pow.back() * e.pow.back());
+    e.TB = e.pow.back().topRows(N);
+    e.pow.pop_back();
+    return e;
+  }
+
+  // xi rows of e^{G j h}, 1 <= j < kRowBlock, from the binary powers (kept per entry).
+  static const Eigen::MatrixXd& Tail(RowEntry* e, int j, int N) {
+    for (const auto& t : e->tails)
+      if (t.first == j) return t.second;
+    Eigen::MatrixXd P;
+    for (int i = 0; i < kRowBlockLog2; ++i)
+      if (j & (1 << i)) P = P.size() == 0 ? e->pow[i] : Eigen::MatrixXd(P * e->pow[i]);
+    e->tails.emplace_back(j, P.topRows(N));
+    return e->tails.back().second;
+  }
 };
 
 namespace {
@@ -111,6 +189,14 @@ void MakeGrid(double horizon, double dt, Eigen::VectorXd* t) {
   const long K = static_cast<long>(std::ceil(horizon / dt - 1e-9));
   t->resize(K + 1);
   for (long k = 0; k <= K; ++k) (*t)(k) = std::min(k * dt, horizon);
+}
+
+// The piece that holds t (the last one starting at or before t), from a hint at or before it:
+// the convention of FillInput and Signal::Value.
+int PieceHolding(const std::vector<road::SignalPiece>& pieces, double t, int hint) {
+  int p = std::max(hint, 0);
+  while (p + 1 < static_cast<int>(pieces.size()) && pieces[p + 1].start_s <= t) ++p;
+  return p;
 }
 
 // s(t_k) and s'(t_k), walking the pieces once (the same values as Signal::Value / Derivative
@@ -154,10 +240,13 @@ void Augment(const road::SignalPiece& p, double t, bool sinusoid, const Eigen::R
 }  // namespace
 
 SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Signal& input,
-                                          const SimulationOptions& options, Trajectory* traj) {
+                                          const SimulationOptions& options, Trajectory* traj,
+                                          const OutputSelection* selection) {
   options.Validate();
   if (!cache_) cache_ = std::make_shared<Cache>();
+  if (selection && !model.discrete) return SimulateRows(model, input, options, *selection, traj);
   Cache& c = *cache_;
+  traj->rows.clear();
   SimulationStatus st;
   const int N = model.num_states();
 
@@ -181,7 +270,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
     st.steps = K - 1;
     // Discrete signals have no derivative term.
     traj->ds.setZero();
-    FillOutputs(model, traj);
+    FillOutputs(model, traj, selection);
     return st;
   }
 
@@ -293,6 +382,188 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
   }
   FillInput(input, traj);
   FillOutputs(model, traj);
+  return st;
+}
+
+SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road::Signal& input,
+                                              const SimulationOptions& options, const OutputSelection& sel,
+                                              Trajectory* traj) {
+  Cache& c = *cache_;
+  SimulationStatus st;
+  st.engine = "exact";
+  const int N = model.num_states(), m = model.num_inputs();
+  const bool control = sel.control || model.saturates();
+  const int ry = static_cast<int>(sel.rows.size()), ru = control ? m : 0;
+  model.Linear(&c.Acl, &c.bcl, nullptr, nullptr);
+  c.Key();
+  // Selected rows of the linear loop: Y_R = (C0 + Du Cu)_R xi + (d0 + Du du)_R s + d1_R s',
+  // U = Cu xi + du s (unclamped: the caller checks the limit).
+  c.Hx.resize(ry + ru, N + 1);
+  c.d1_rows.resize(ry);
+  for (int i = 0; i < ry; ++i) {
+    const int row = sel.rows[i];
+    c.Hx.row(i).head(N) = model.C0.row(row) + model.Du.row(row) * model.Cu;
+    c.Hx(i, N) = model.d0(row) + model.Du.row(row).dot(model.du);
+    c.d1_rows(i) = model.d1(row);
+  }
+  if (control) {
+    c.Hx.bottomLeftCorner(m, N) = model.Cu;
+    c.Hx.bottomRightCorner(m, 1) = model.du;
+  }
+  // The grid is kept when the trajectory already holds it (a tuner's repeated calls).
+  {
+    const long Kg = static_cast<long>(std::ceil(options.horizon_s / options.output_step_s - 1e-9));
+    const bool same = traj->t.size() == Kg + 1 && traj->t(Kg) == std::min(Kg * options.output_step_s, options.horizon_s) &&
+                      (Kg == 0 || traj->t(1) == std::min(options.output_step_s, options.horizon_s));
+    if (!same) MakeGrid(options.horizon_s, options.output_step_s, &traj->t);
+  }
+  const int K = traj->num_samples();
+  traj->rows = sel.rows;
+  traj->xi.resize(0, 0);
+  traj->Y.resize(ry, K);
+  traj->U.resize(ru, K);
+  const std::vector<road::SignalPiece> zero_signal(1);
+  const auto& pieces = input.pieces().empty() ? zero_signal : input.pieces();
+  const int P = static_cast<int>(pieces.size());
+  const double dt = options.output_step_s;
+  const double eps = 1e-9 * dt;
+  int piece = input.pieces().empty() ? 0 : input.PieceAt(0);
+  Eigen::VectorXd& xi = c.xcur;
+  xi.setZero(N);
+
+  // Sample k from the state at t_k, with s from the piece that holds t_k (as FillInput); k
+  // never decreases, so `hold` walks the pieces once.
+  int hold = 0;
+  auto sample = [&](int k) {
+    const double t = traj->t(k);
+    double s = 0;
+    if (!input.pieces().empty() && t >= 0) {
+      hold = PieceHolding(pieces, t, hold);
+      s = road::PieceValue(pieces[hold], t);
+    }
+    if (ry > 0) traj->Y.col(k).noalias() = c.Hx.topLeftCorner(ry, N) * xi + c.Hx.topRightCorner(ry, 1) * s;
+    if (ru > 0) traj->U.col(k).noalias() = c.Hx.bottomLeftCorner(ru, N) * xi + c.Hx.bottomRightCorner(ru, 1) * s;
+  };
+
+  auto partial = [&](double t, double h) {
+    const road::SignalPiece& p = pieces[piece];
+    const bool sinusoid = p.amplitude != 0;
+    c.Compute(h, sinusoid, p.omega, false, &c.scratch);
+    Augment(p, t, sinusoid, xi, &c.w);
+    c.next.noalias() = c.scratch.T * c.w;
+    xi.swap(c.next);
+    ++st.steps;
+  };
+
+  // L full grid steps from sample k (state xi at t_k) inside the current piece: samples
+  // k+1..k+L from one product per output kind; xi ends at t_{k+L}.
+  bool finite = true;
+  auto run = [&](int k, int L) {
+    const road::SignalPiece& p = pieces[piece];
+    const bool sinusoid = p.amplitude != 0;
+    Cache::RowEntry& e = c.RowFull(dt, sinusoid, sinusoid ? p.omega : 0.0, ry);
+    const int Na = static_cast<int>(e.TB.cols());
+    const int nblocks = (L + kRowBlock - 1) / kRowBlock;
+    c.starts.resize(Na, nblocks);
+    for (int b = 0; b < nblocks; ++b) {
+      const int kb = k + b * kRowBlock;
+      if (b > 0) {
+        c.next.noalias() = e.TB * c.starts.col(b - 1);
+        xi.swap(c.next);
+      }
+      Augment(p, traj->t(kb), sinusoid, xi, &c.w);
+      c.starts.col(b) = c.w;
+    }
+    const int full = L / kRowBlock, rest = L - full * kRowBlock;
+    if (full > 0) {
+      if (ry > 0) {
+        Eigen::Map<Eigen::MatrixXd> X(traj->Y.data() + static_cast<Eigen::Index>(k + 1) * ry,
+                                      static_cast<Eigen::Index>(kRowBlock) * ry, full);
+        X.noalias() = e.Ry * c.starts.leftCols(full);
+      }
+      if (ru > 0) {
+        Eigen::Map<Eigen::MatrixXd> X(traj->U.data() + static_cast<Eigen::Index>(k + 1) * ru,
+                                      static_cast<Eigen::Index>(kRowBlock) * ru, full);
+        X.noalias() = e.Ru * c.starts.leftCols(full);
+      }
+    }
+    if (rest > 0) {
+      const Eigen::Index k0 = static_cast<Eigen::Index>(k + 1) + static_cast<Eigen::Index>(full) * kRowBlock;
+      if (ry > 0) {
+        Eigen::Map<Eigen::VectorXd> x(traj->Y.data() + k0 * ry, static_cast<Eigen::Index>(rest) * ry);
+        x.noalias() = e.Ry.topRows(static_cast<Eigen::Index>(rest) * ry) * c.starts.col(full);
+      }
+      if (ru > 0) {
+        Eigen::Map<Eigen::VectorXd> x(traj->U.data() + k0 * ru, static_cast<Eigen::Index>(rest) * ru);
+        x.noalias() = e.Ru.topRows(static_cast<Eigen::Index>(rest) * ru) * c.starts.col(full);
+      }
+    }
+    // The state at t_{k+L}.
+    const Eigen::MatrixXd& T = rest > 0 ? Cache::Tail(&e, rest, N) : e.TB;
+    c.next.noalias() = T * c.starts.col(rest > 0 ? full : full - 1);
+    xi.swap(c.next);
+    finite = c.starts.allFinite() && xi.allFinite();
+    st.steps += L;
+  };
+
+  sample(0);
+  int k = 0;
+  while (k + 1 < K && finite) {
+    double t = traj->t(k);
+    const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
+    if (brk0 <= t + eps) { ++piece; continue; }
+    int L = 0;
+    while (k + L + 1 < K && std::abs(traj->t(k + L + 1) - traj->t(k + L) - dt) <= eps &&
+           traj->t(k + L + 1) <= brk0 + eps)
+      ++L;
+    if (L > 0) {
+      run(k, L);
+      k += L;
+      // Again from xi: a run that ends on a breakpoint takes s there from the next piece.
+      if (finite) sample(k);
+      continue;
+    }
+    const double t_next = traj->t(k + 1);
+    while (true) {
+      const double brk = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
+      if (brk <= t + eps) { ++piece; continue; }
+      if (brk < t_next - eps) {
+        partial(t, brk - t);
+        t = brk;
+        ++piece;
+        continue;
+      }
+      partial(t, t_next - t);
+      break;
+    }
+    ++k;
+    finite = xi.allFinite();
+    sample(k);
+  }
+  auto column_finite = [&](int j) {
+    return (ry == 0 || traj->Y.col(j).allFinite()) && (ru == 0 || traj->U.col(j).allFinite());
+  };
+  if (!finite || !column_finite(K - 1)) {
+    // Overflow: the first grid time whose samples are not finite (or the last one computed).
+    int bad = 1;
+    while (bad < std::min(k + 1, K) && column_finite(bad)) ++bad;
+    bad = std::min(bad, K - 1);
+    st.ok = false;
+    st.failed_at_s = traj->t(bad);
+    st.message = "the state overflowed (unstable loop)";
+    if (ry > 0) traj->Y.rightCols(K - bad).setConstant(NAN);
+    if (ru > 0) traj->U.rightCols(K - bad).setConstant(NAN);
+    return st;
+  }
+  // The d1 s' term (outputs with feed-through of the input's rate).
+  if (ry > 0 && !(c.d1_rows.array() == 0).all()) {
+    FillInput(input, traj);
+    for (int i = 0; i < ry; ++i)
+      if (c.d1_rows(i) != 0) traj->Y.row(i) += c.d1_rows(i) * traj->ds.transpose();
+  } else {
+    traj->s.resize(0);
+    traj->ds.resize(0);
+  }
   return st;
 }
 

@@ -36,53 +36,107 @@ void SimulationOptions::Validate() const {
   if (max_steps <= 0) fail("max_steps", static_cast<double>(max_steps), "> 0");
 }
 
-void FillOutputs(const LoopModel& model, Trajectory* traj) {
+int Trajectory::RowIndex(int row) const {
+  if (rows.empty()) return row >= 0 && row < Y.rows() ? row : -1;
+  for (size_t i = 0; i < rows.size(); ++i)
+    if (rows[i] == row) return static_cast<int>(i);
+  return -1;
+}
+
+void OutputSelection::Validate(const LoopModel& model) const {
+  for (size_t i = 0; i < rows.size(); ++i) {
+    if (rows[i] < 0 || rows[i] >= model.num_rows())
+      throw std::invalid_argument("OutputSelection::rows[" + std::to_string(i) + "] = " + std::to_string(rows[i]) +
+                                  " must be a row of the loop (0.." + std::to_string(model.num_rows() - 1) + ")");
+    for (size_t j = 0; j < i; ++j)
+      if (rows[j] == rows[i])
+        throw std::invalid_argument("OutputSelection::rows[" + std::to_string(i) + "] = " + std::to_string(rows[i]) +
+                                    " must not repeat rows[" + std::to_string(j) + "]");
+  }
+}
+
+namespace {
+
+// X += v r^T as plain column loops: Eigen's outer product on dynamic sizes costs several times
+// these few multiply-adds.
+void AddRank1(Eigen::MatrixXd* X, const Eigen::VectorXd& v, const Eigen::VectorXd& r) {
+  if (v.size() == 0 || (v.array() == 0).all()) return;
+  const Eigen::Index n = X->rows(), K = X->cols();
+  double* x = X->data();
+  const double* vv = v.data();
+  for (Eigen::Index k = 0; k < K; ++k, x += n) {
+    const double rk = r(k);
+    for (Eigen::Index i = 0; i < n; ++i) x[i] += vv[i] * rk;
+  }
+}
+
+Eigen::MatrixXd SelectRows(const Eigen::MatrixXd& M, const std::vector<int>& rows) {
+  Eigen::MatrixXd out(static_cast<Eigen::Index>(rows.size()), M.cols());
+  for (size_t i = 0; i < rows.size(); ++i) out.row(static_cast<Eigen::Index>(i)) = M.row(rows[i]);
+  return out;
+}
+
+Eigen::VectorXd SelectEntries(const Eigen::VectorXd& v, const std::vector<int>& rows) {
+  Eigen::VectorXd out(static_cast<Eigen::Index>(rows.size()));
+  for (size_t i = 0; i < rows.size(); ++i) out(static_cast<Eigen::Index>(i)) = v(rows[i]);
+  return out;
+}
+
+}  // namespace
+
+void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection* selection) {
   const int K = traj->num_samples();
   const int m = model.num_inputs();
-  traj->U.resize(m, K);
-  traj->U.noalias() = model.Cu * traj->xi;
-  // Rank-1 terms (input vector times a row of samples) as plain column loops: Eigen's outer
-  // product on dynamic sizes costs several times these few multiply-adds.
-  auto add_rank1 = [K](Eigen::MatrixXd* X, const Eigen::VectorXd& v, const Eigen::VectorXd& r) {
-    if (v.size() == 0 || (v.array() == 0).all()) return;
-    const Eigen::Index n = X->rows();
-    double* x = X->data();
-    const double* vv = v.data();
-    for (int k = 0; k < K; ++k, x += n) {
-      const double rk = r(k);
-      for (Eigen::Index i = 0; i < n; ++i) x[i] += vv[i] * rk;
-    }
-  };
-  add_rank1(&traj->U, model.du, traj->s);
-  traj->Y.resize(model.num_rows(), K);
+  const bool all = selection == nullptr;
+  const bool control = all || selection->control || model.saturates();
+  traj->rows = all ? std::vector<int>{} : selection->rows;
+  const Eigen::MatrixXd C0 = all ? model.C0 : SelectRows(model.C0, selection->rows);
+  const Eigen::MatrixXd Du = all ? model.Du : SelectRows(model.Du, selection->rows);
+  const Eigen::VectorXd d0 = all ? model.d0 : SelectEntries(model.d0, selection->rows);
+  const Eigen::VectorXd d1 = all ? model.d1 : SelectEntries(model.d1, selection->rows);
+  if (control) {
+    traj->U.resize(m, K);
+    traj->U.noalias() = model.Cu * traj->xi;
+    AddRank1(&traj->U, model.du, traj->s);
+  } else {
+    traj->U.resize(0, 0);
+  }
+  traj->Y.resize(C0.rows(), K);
   if (model.saturates()) {
     for (int i = 0; i < m; ++i)
       traj->U.row(i) = traj->U.row(i).cwiseMax(-model.umax(i)).cwiseMin(model.umax(i));
-    traj->Y.noalias() = model.C0 * traj->xi;
-    traj->Y.noalias() += model.Du * traj->U;
-    add_rank1(&traj->Y, model.d0, traj->s);
+    traj->Y.noalias() = C0 * traj->xi;
+    traj->Y.noalias() += Du * traj->U;
+    AddRank1(&traj->Y, d0, traj->s);
   } else {
     // Linear: Y = (C0 + Du Cu) xi + (d0 + Du du) s + d1 s', one product over the samples.
-    const Eigen::MatrixXd Ccl = model.C0 + model.Du * model.Cu;
-    const Eigen::VectorXd dcl = model.d0 + model.Du * model.du;
+    const Eigen::MatrixXd Ccl = C0 + Du * model.Cu;
+    const Eigen::VectorXd dcl = d0 + Du * model.du;
     traj->Y.noalias() = Ccl * traj->xi;
-    add_rank1(&traj->Y, dcl, traj->s);
+    AddRank1(&traj->Y, dcl, traj->s);
   }
-  add_rank1(&traj->Y, model.d1, traj->ds);
+  AddRank1(&traj->Y, d1, traj->ds);
 }
 
 SimulationStatus Simulator::Simulate(const LoopModel& model, const road::Signal& input,
-                                     const SimulationOptions& options, Trajectory* traj) {
+                                     const SimulationOptions& options, Trajectory* traj,
+                                     const OutputSelection* selection) {
+  if (selection) selection->Validate(model);
   if (model.discrete || options.engine == Engine::kExact || !model.saturates()) {
     if (options.engine == Engine::kCvode && !model.discrete)
-      return cvode_.Simulate(model, input, options, traj);
-    SimulationStatus st = exact_.Simulate(model, input, options, traj);
+      return cvode_.Simulate(model, input, options, traj, selection);
+    SimulationStatus st = exact_.Simulate(model, input, options, traj, selection);
     if (!st.ok || model.discrete || !model.saturates()) return st;
-    // Exact engine on a loop with a limit: valid only when the limit is never reached.
+    // Exact engine on a loop with a limit: valid only when the limit is never reached. The
+    // selective path leaves U unclamped (the linear force); the full path has xi.
     bool reached = false;
     for (int i = 0; i < model.num_inputs() && !reached; ++i) {
-      Eigen::RowVectorXd ulin = model.Cu.row(i) * traj->xi + model.du(i) * traj->s.transpose();
-      reached = ulin.cwiseAbs().maxCoeff() > model.umax(i);
+      if (selection) {
+        reached = traj->U.row(i).cwiseAbs().maxCoeff() > model.umax(i);
+      } else {
+        Eigen::RowVectorXd ulin = model.Cu.row(i) * traj->xi + model.du(i) * traj->s.transpose();
+        reached = ulin.cwiseAbs().maxCoeff() > model.umax(i);
+      }
     }
     if (!reached) return st;
     if (options.engine == Engine::kExact) {
@@ -91,7 +145,7 @@ SimulationStatus Simulator::Simulate(const LoopModel& model, const road::Signal&
       return st;
     }
   }
-  return cvode_.Simulate(model, input, options, traj);
+  return cvode_.Simulate(model, input, options, traj, selection);
 }
 
 }  // namespace gaintune::sim

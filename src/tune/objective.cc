@@ -41,6 +41,7 @@ double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& 
 Objective::Objective(const Problem& problem) : problem_(problem), evaluator_(problem) {
   const auto& rq = problem_.requirements;
   if (rq.objective.empty()) throw std::invalid_argument("Objective: the problem's requirements have no objective terms");
+  for (const auto& sc : problem_.scenarios) options_.push_back(OptionsFor(sc));
   std::vector<bool> need(problem_.scenarios.size(), false);
   auto mark = [&](const MetricRef& r) {
     if (r.scenario.empty() || r.metric == "stationary_comfort_aw") return;
@@ -102,7 +103,7 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
   }
   ScenarioResult& r = results_[si];
   if (!simulated_[si]) {
-    evaluator_.EvaluateScenario(K, sc, OptionsFor(sc), &r);
+    evaluator_.EvaluateScenario(K, sc, options_[si], &r);
     simulated_[si] = true;
     ++simulations_;
     ++v->simulations;
@@ -134,12 +135,41 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
   o.keep_trajectories = false;
   o.cross_check = false;
   o.stationary = false;
-  // Comfort needs the Wk filter; the other metrics of the scenario do not.
   o.comfort = false;
-  for (const auto& c : problem_.requirements.constraints)
-    if (c.ref.scenario == sc.name && c.ref.metric.rfind("comfort_", 0) == 0) o.comfort = true;
-  for (const auto& t : problem_.requirements.objective)
-    if (t.ref.scenario == sc.name && t.ref.metric.rfind("comfort_", 0) == 0) o.comfort = true;
+  // Only what the requirements read from this scenario is simulated (the selective path): the
+  // outputs they name, the actuator force, the Wk-weighted acceleration for comfort.
+  o.selective = true;
+  o.control = false;
+  const auto& roles = problem_.roles;
+  auto need_output = [&](int i) {
+    if (i < 0) return false;
+    if (std::find(o.outputs.begin(), o.outputs.end(), i) == o.outputs.end()) o.outputs.push_back(i);
+    return true;
+  };
+  auto mark = [&](const MetricRef& r) {
+    if (r.scenario != sc.name) return;
+    if (!r.output.empty()) {
+      if (!need_output(problem_.plant.OutputIndex(r.output))) o.selective = false;
+    } else if (r.metric == "peak_control_N" || r.metric == "rms_control_N") {
+      o.control = true;
+    } else if (r.metric.rfind("comfort_", 0) == 0) {
+      o.comfort = true;
+    } else if (r.metric == "rms_body_acceleration") {
+      if (!need_output(roles.body_acceleration)) o.selective = false;
+    } else if (r.metric == "max_suspension_travel_m") {
+      if (!need_output(roles.suspension_deflection)) o.selective = false;
+    } else if (r.metric == "max_tyre_load_ratio") {
+      if (!need_output(roles.dynamic_tyre_force)) o.selective = false;
+    } else {
+      o.selective = false;  // a metric this list does not know: evaluate everything
+    }
+  };
+  for (const auto& c : problem_.requirements.constraints) mark(c.ref);
+  for (const auto& t : problem_.requirements.objective) mark(t.ref);
+  if (!o.selective) {
+    o.outputs.clear();
+    o.control = true;
+  }
   return o;
 }
 
@@ -150,7 +180,7 @@ void Objective::SimulateInParallel(const Eigen::MatrixXd& K, CandidateValue* v) 
   std::vector<std::thread> threads;
   for (int si : needed_)
     threads.emplace_back([this, &K, si]() {
-      parallel_evaluators_[si]->EvaluateScenario(K, problem_.scenarios[si], OptionsFor(problem_.scenarios[si]),
+      parallel_evaluators_[si]->EvaluateScenario(K, problem_.scenarios[si], options_[si],
                                                  &results_[si]);
     });
   for (auto& t : threads) t.join();

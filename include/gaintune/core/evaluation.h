@@ -20,7 +20,8 @@ struct ScenarioResult {
   sim::SimulationStatus status;
   std::vector<std::string> output_names;           // plant outputs
   std::vector<metrics::OutputMetrics> outputs;     // one per plant output
-  Eigen::VectorXd peak_control_N, rms_control_N;   // per actuator
+  std::vector<bool> output_computed;               // false: left out by a selective evaluation
+  Eigen::VectorXd peak_control_N, rms_control_N;   // per actuator (empty: not computed)
   std::optional<double> rms_body_acceleration;     // m/s^2
   std::optional<metrics::ComfortMetrics> comfort;  // ISO 2631-1 Wk-weighted
   std::optional<double> max_suspension_travel_m;
@@ -89,6 +90,13 @@ struct EvaluationOptions {
   bool cross_check = false;  // also run the other engine on linear loops
   bool comfort = true;       // append the Wk filter to body acceleration
   bool stationary = true;    // Lyapunov comfort for ISO 8608 scenarios
+  // The fast path of tuning objectives: only the plant outputs listed get metrics (the others
+  // are flagged in output_computed), actuator metrics only with `control`, and only those rows
+  // are simulated (sim::OutputSelection). The suspension summaries (travel, tyre load, body
+  // acceleration) follow their outputs.
+  bool selective = false;
+  std::vector<int> outputs;  // plant output indices
+  bool control = true;
 };
 
 class Evaluator {

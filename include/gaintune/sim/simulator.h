@@ -9,6 +9,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <Eigen/Dense>
 
@@ -33,11 +34,25 @@ struct SimulationOptions {
 
 // Samples on the grid: xi (internal states), Y (rows of LoopModel::C0), U (actuator forces),
 // s and its derivative. Columns are time.
+// A selective simulation (OutputSelection) fills t, Y with the selected rows only (Y row i is
+// C0 row rows[i]) and U only when asked; xi, s and ds may then be empty.
 struct Trajectory {
   Eigen::VectorXd t;
   Eigen::MatrixXd xi, Y, U;
   Eigen::VectorXd s, ds;
+  std::vector<int> rows;  // empty: Y holds every row of C0
   int num_samples() const { return static_cast<int>(t.size()); }
+  // Row of Y that holds C0 row `row`, or -1 when it was not sampled.
+  int RowIndex(int row) const;
+};
+
+// The outputs a caller needs (a tuning objective): only these are computed, which is what makes
+// a candidate evaluation cheap (the exact engine then costs about Na multiply-adds per selected
+// row and sample, Na = states + input-generator states, instead of N Na for the state).
+struct OutputSelection {
+  std::vector<int> rows;  // rows of LoopModel::C0, distinct, in the order Y stores them
+  bool control = false;   // also U (always computed when the loop has an actuator limit)
+  void Validate(const LoopModel& model) const;  // throws std::invalid_argument
 };
 
 struct SimulationStatus {
@@ -50,16 +65,22 @@ struct SimulationStatus {
   int saturation_switches = 0;
 };
 
-// Fills t, s, ds and then Y and U from xi; shared by every engine so all produce the same rows.
-void FillOutputs(const LoopModel& model, Trajectory* traj);
+// Fills Y and U from xi, s and ds; shared by every engine so all produce the same rows
+// (selection: only the selected rows, and U when asked or the loop saturates).
+void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection* selection = nullptr);
 
 class ExactSimulator {
  public:
   // Linear continuous or discrete loops. A saturating continuous loop is simulated without its
   // limit: the caller (Simulate) checks U afterwards and switches to CVODE.
   SimulationStatus Simulate(const LoopModel& model, const road::Signal& input,
-                            const SimulationOptions& options, Trajectory* traj);
+                            const SimulationOptions& options, Trajectory* traj,
+                            const OutputSelection* selection = nullptr);
  private:
+  // The selective path: only the selected rows, straight from stacked output rows.
+  SimulationStatus SimulateRows(const LoopModel& model, const road::Signal& input,
+                                const SimulationOptions& options, const OutputSelection& selection,
+                                Trajectory* traj);
   struct Cache;
   std::shared_ptr<Cache> cache_;
 };
@@ -71,7 +92,8 @@ class CvodeSimulator {
   CvodeSimulator(const CvodeSimulator&) = delete;
   CvodeSimulator& operator=(const CvodeSimulator&) = delete;
   SimulationStatus Simulate(const LoopModel& model, const road::Signal& input,
-                            const SimulationOptions& options, Trajectory* traj);
+                            const SimulationOptions& options, Trajectory* traj,
+                            const OutputSelection* selection = nullptr);
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
@@ -83,7 +105,8 @@ class CvodeSimulator {
 class Simulator {
  public:
   SimulationStatus Simulate(const LoopModel& model, const road::Signal& input,
-                            const SimulationOptions& options, Trajectory* traj);
+                            const SimulationOptions& options, Trajectory* traj,
+                            const OutputSelection* selection = nullptr);
   ExactSimulator& exact() { return exact_; }
   CvodeSimulator& cvode() { return cvode_; }
  private:
