@@ -70,8 +70,10 @@ MicroKernels::MicroKernels(const Problem& problem, const MicroOptions& options)
   };
   loop_ = build(K_, problem.controller, true);
   loop_plant_ = build(K_, problem.controller, false);
-  loop_alt_[0] = loop_;
-  loop_alt_[1] = build(K_alt_, problem.controller, true);
+  loop_alt_[0] = loop_plant_;
+  loop_alt_[1] = build(K_alt_, problem.controller, false);
+  deflection_.rows = {std::max(problem.roles.suspension_deflection, 0)};
+  if (!problem.requirements.objective.empty()) objective_ = std::make_unique<tune::Objective>(problem);
   sim::ControllerStructure sat = problem.controller;
   sat.max_force = Eigen::VectorXd::Constant(P.num_inputs(), options_.saturated_max_force_N);
   loop_saturated_ = build(K_, sat, true);
@@ -127,10 +129,22 @@ MicroKernels::MicroKernels(const Problem& problem, const MicroOptions& options)
 }
 
 void MicroKernels::SimulateExact() {
+  last_status_ = simulator_.exact().Simulate(loop_plant_, scenario_->input, exact_opts_, &traj_, &deflection_);
+  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
+}
+void MicroKernels::SimulateExactFullState() {
+  last_status_ = simulator_.exact().Simulate(loop_plant_, scenario_->input, exact_opts_, &traj_);
+  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
+}
+void MicroKernels::SimulateExactAllRows() {
   last_status_ = simulator_.exact().Simulate(loop_, scenario_->input, exact_opts_, &traj_);
   checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
 }
 void MicroKernels::SimulateCvode() {
+  last_status_ = simulator_.cvode().Simulate(loop_plant_, scenario_->input, cvode_opts_, &traj_, &deflection_);
+  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
+}
+void MicroKernels::SimulateCvodeAllRows() {
   last_status_ = simulator_.cvode().Simulate(loop_, scenario_->input, cvode_opts_, &traj_);
   checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
 }
@@ -138,16 +152,17 @@ void MicroKernels::SimulateCvodeSaturated() {
   last_status_ = simulator_.cvode().Simulate(loop_saturated_, scenario_->input, cvode_opts_, &traj_);
   checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
 }
-void MicroKernels::SimulateExactPlantOnly() {
-  last_status_ = simulator_.exact().Simulate(loop_plant_, scenario_->input, exact_opts_, &traj_);
-  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
-}
 void MicroKernels::SimulateExactNewGain() {
   const auto& L = loop_alt_[calls_++ & 1];
-  last_status_ = simulator_.exact().Simulate(L, scenario_->input, exact_opts_, &traj_);
+  last_status_ = simulator_.exact().Simulate(L, scenario_->input, exact_opts_, &traj_, &deflection_);
   checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
 }
 void MicroKernels::EvaluateCandidate() {
+  if (!objective_) return EvaluateScenarioAllMetrics();
+  const tune::CandidateValue v = objective_->Evaluate((calls_++ & 1) ? K_alt_ : K_);
+  checksum_ += v.objective;
+}
+void MicroKernels::EvaluateScenarioAllMetrics() {
   evaluator_.EvaluateScenario((calls_++ & 1) ? K_alt_ : K_, *scenario_, eval_opts_, &scenario_result_);
   checksum_ += scenario_result_.outputs.empty() ? 1 : scenario_result_.outputs[0].peak;
 }
@@ -171,21 +186,30 @@ void MicroKernels::ComfortLyapunov() {
 
 std::vector<MicroKernels::Kernel> MicroKernels::Kernels() {
   const std::string sc = scenario_->name;
+  const std::string y = problem_.plant.output_names[deflection_.rows[0]];
   return {
-      {"simulate_exact_road_step", "exact engine, scenario " + sc + ", Wk appended, same loop each call",
+      {"simulate_exact_road_step", "exact engine, scenario " + sc + ", plant loop, " + y + " only (selective path)",
        [this] { SimulateExact(); }},
-      {"simulate_cvode_road_step", "CVODE BDF, scenario " + sc + ", Wk appended, default rtol/atol",
+      {"simulate_cvode_road_step", "CVODE BDF, scenario " + sc + ", plant loop, " + y + " only, default rtol/atol",
        [this] { SimulateCvode(); }},
-      {"evaluate_candidate", "Evaluator::EvaluateScenario on " + sc + " (loop, Wk, sim, all metrics), new K each call",
+      {"evaluate_candidate",
+       objective_ ? "tune::Objective::Evaluate on the problem's requirements, new K each call"
+                  : "Evaluator::EvaluateScenario on " + sc + ", new K each call",
        [this] { EvaluateCandidate(); }},
       {"lqr", "design::ContinuousLqr on the integral-augmented plant", [this] { Lqr(); }},
       {"place", "design::PlacePoles on the integral-augmented plant", [this] { Place(); }},
       {"comfort_lyapunov", "metrics::StationaryRoadResponse with the Wk filter", [this] { ComfortLyapunov(); }},
-      {"simulate_cvode_saturated", "CVODE, |u| <= limit, root-located switches", [this] { SimulateCvodeSaturated(); }},
-      {"simulate_exact_plant_only", "exact engine, no Wk filter (what the peers simulate)",
-       [this] { SimulateExactPlantOnly(); }},
-      {"simulate_exact_new_gain", "exact engine, new K each call (expm recomputed)",
+      {"simulate_exact_full_state", "exact engine, plant loop, every state and row (as the peers' kernel)",
+       [this] { SimulateExactFullState(); }},
+      {"simulate_exact_all_rows", "exact engine, Wk appended, every row (a result file's simulation)",
+       [this] { SimulateExactAllRows(); }},
+      {"simulate_exact_new_gain", "exact engine, " + y + " only, new K each call (expm recomputed)",
        [this] { SimulateExactNewGain(); }},
+      {"simulate_cvode_all_rows", "CVODE, Wk appended, every row", [this] { SimulateCvodeAllRows(); }},
+      {"simulate_cvode_saturated", "CVODE, Wk appended, |u| <= limit, root-located switches",
+       [this] { SimulateCvodeSaturated(); }},
+      {"evaluate_scenario_all_metrics", "Evaluator::EvaluateScenario on " + sc + " (loop, Wk, sim, all metrics), new K each call",
+       [this] { EvaluateScenarioAllMetrics(); }},
       {"evaluate_all_scenarios", "Evaluator::Evaluate over every scenario of the problem",
        [this] { EvaluateAllScenarios(); }},
   };

@@ -191,6 +191,22 @@ void MakeGrid(double horizon, double dt, Eigen::VectorXd* t) {
   for (long k = 0; k <= K; ++k) (*t)(k) = std::min(k * dt, horizon);
 }
 
+// Full grid steps [t_j, t_j+1] from sample k that end at or before brk (to within eps), on the
+// uniform grid of MakeGrid (every step full but perhaps the last): a few comparisons instead of
+// a scan of the grid.
+int FullSteps(const Eigen::VectorXd& t, int k, double dt, double eps, double brk) {
+  const int K = static_cast<int>(t.size());
+  int j = K - 1;  // last sample reached by full steps
+  if (j > k && std::abs(t(j) - t(j - 1) - dt) > eps) --j;
+  if (brk < INFINITY) {
+    const double jb = std::floor((brk + eps) / dt);
+    if (jb < j) j = std::max(k, static_cast<int>(jb));
+    while (j < K - 1 && t(j + 1) <= brk + eps && std::abs(t(j + 1) - t(j) - dt) <= eps) ++j;
+    while (j > k && t(j) > brk + eps) --j;
+  }
+  return std::max(0, j - k);
+}
+
 // The piece that holds t (the last one starting at or before t), from a hint at or before it:
 // the convention of FillInput and Signal::Value.
 int PieceHolding(const std::vector<road::SignalPiece>& pieces, double t, int hint) {
@@ -342,10 +358,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
     const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
     if (brk0 <= t + eps) { ++piece; continue; }
     // Full grid steps [t_j, t_j+1] that end before the next breakpoint (to within eps).
-    int L = 0;
-    while (k + L + 1 < K && std::abs(traj->t(k + L + 1) - traj->t(k + L) - dt) <= eps &&
-           traj->t(k + L + 1) <= brk0 + eps)
-      ++L;
+    const int L = FullSteps(traj->t, k, dt, eps, brk0);
     if (L > 0) {
       run(k, L);
       k += L;
@@ -512,10 +525,7 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     double t = traj->t(k);
     const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
     if (brk0 <= t + eps) { ++piece; continue; }
-    int L = 0;
-    while (k + L + 1 < K && std::abs(traj->t(k + L + 1) - traj->t(k + L) - dt) <= eps &&
-           traj->t(k + L + 1) <= brk0 + eps)
-      ++L;
+    const int L = FullSteps(traj->t, k, dt, eps, brk0);
     if (L > 0) {
       run(k, L);
       k += L;

@@ -32,6 +32,30 @@ TEST(MicroKernels, TimesTheProductLoopAndTheNamedKernels) {
   for (size_t i = 0; i < names.size(); ++i) EXPECT_EQ(kernels[i].name, names[i]);
 }
 
+TEST(MicroKernels, SelectiveRoadStepIsTheFullStateDeflection) {
+  // simulate_exact_road_step samples y only; it must be the y of the full simulation, whose
+  // peak-relative 2 % settling is REFERENCE.md's 4.2887 s for the paper K.
+  const Problem p = Paper();
+  MicroKernels k(p);
+  sim::Simulator s;
+  sim::Trajectory full;
+  const Scenario* sc = p.FindScenario("road_step");
+  ASSERT_NE(sc, nullptr);
+  const auto L = sim::BuildLoop(p.plant, p.controller, p.FindDesign("paper")->K, sc->channel);
+  sim::SimulationOptions o = sc->simulation;
+  o.engine = sim::Engine::kExact;
+  ASSERT_TRUE(s.Simulate(L, sc->input, o, &full).ok);
+  // The kernels keep their trajectory private: compare through the checksum of the last sample.
+  const double before = k.checksum();
+  k.SimulateExact();
+  const int y = p.roles.suspension_deflection;
+  // Rounding differs (stacked output rows against stacked states): 1e-12 m of a 0.2 m response.
+  EXPECT_NEAR(k.checksum() - before, full.Y(y, full.num_samples() - 1), 1e-12);
+  const auto m = metrics::ComputeOutputMetrics(full.t, full.Y.row(y).transpose(), 0.0, 0.25, sc->step_metrics);
+  ASSERT_TRUE(m.settling_peak_relative.time().has_value());
+  EXPECT_NEAR(*m.settling_peak_relative.time(), 4.2887, 5e-5);
+}
+
 TEST(MicroKernels, RunMicroBenchmarksReturnsMediansForTheAskedKernels) {
   const Problem p = Paper();
   MicroOptions o;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "gaintune/core/problem.h"
 #include "gaintune/sim/closed_loop.h"
 #include "gaintune/sim/simulator.h"
+#include "gaintune/tune/objective.h"
 
 namespace gaintune::bench {
 
@@ -49,20 +51,32 @@ class MicroKernels {
   // discrete-time.
   MicroKernels(const Problem& problem, const MicroOptions& options = {});
 
-  // The loop as the Evaluator simulates it (Wk filter appended when the plant has a body
-  // acceleration), paper K, same loop every call (the engines may reuse cached exponentials).
+  // Simulations of options.scenario with the design's K, same loop every call (the engines may
+  // reuse cached exponentials):
+  //   SimulateExact:          plant loop, the selective path sampling the suspension deflection
+  //                           only (what a tuning objective on y needs; the peers' objective);
+  //   SimulateExactFullState: plant loop, every state and row (what the peers' kernel returns);
+  //   SimulateExactAllRows:   the loop as the Evaluator simulates it for a result file (Wk filter
+  //                           appended when the plant has a body acceleration, all rows);
+  //   SimulateCvode:          CVODE, plant loop, suspension deflection, default tolerances;
+  //   SimulateCvodeAllRows:   CVODE, the Evaluator's loop, all rows.
   void SimulateExact();
+  void SimulateExactFullState();
+  void SimulateExactAllRows();
   void SimulateCvode();
-  // As above with |u| <= saturated_max_force_N (CVODE with root finding, engine auto).
+  void SimulateCvodeAllRows();
+  // As SimulateCvodeAllRows with |u| <= saturated_max_force_N (root finding, engine auto).
   void SimulateCvodeSaturated();
-  // The plant loop alone (no Wk filter): what the SciPy / Octave peers simulate.
-  void SimulateExactPlantOnly();
-  // Exact engine on a new gain every call (K alternates by 1 ppm): the expm is recomputed, as in
-  // a tuning loop.
+  // SimulateExact on a new gain every call (K alternates by 1 ppm): the expm and the stacked
+  // rows are recomputed, as in a tuning loop.
   void SimulateExactNewGain();
-  // One candidate as a tuner evaluates it: Evaluator::EvaluateScenario on the scenario (loop
-  // build, Wk filter, simulation, every metric), K alternating by 1 ppm (no cache hits).
+  // One candidate as a tuner evaluates it: tune::Objective::Evaluate on the problem's
+  // requirements (poles, the scenarios and rows they read, metrics, constraints), K alternating
+  // by 1 ppm. Without requirements: EvaluateScenarioAllMetrics.
   void EvaluateCandidate();
+  // Evaluator::EvaluateScenario on the scenario (loop build, Wk filter, full simulation, every
+  // metric), K alternating.
+  void EvaluateScenarioAllMetrics();
   // Evaluator::Evaluate over all scenarios of the problem (poles, simulations, stationary).
   void EvaluateAllScenarios();
   void Lqr();
@@ -92,6 +106,8 @@ class MicroKernels {
   const Scenario* scenario_ = nullptr;
   Eigen::MatrixXd K_, K_alt_;
   sim::LoopModel loop_, loop_plant_, loop_saturated_, loop_alt_[2];
+  sim::OutputSelection deflection_;  // the suspension deflection row (or output 0)
+  std::unique_ptr<tune::Objective> objective_;
   sim::SimulationOptions exact_opts_, cvode_opts_, auto_opts_;
   sim::Simulator simulator_;
   sim::Trajectory traj_;
