@@ -493,6 +493,10 @@ TuneSpec ReadTune(const JsonNode& d, int nz, int m) {
   t.bound_factor = d.Positive("bound_factor", t.bound_factor);
   if (!(t.bound_factor > 1)) d.At("bound_factor").FailValue("must be > 1");
   t.start_spread = d.NonNegative("start_spread", t.start_spread);
+  if (d.Has("initial_step")) {
+    t.initial_step = d.Positive("initial_step", 0.5);
+    if (t.initial_step > 10) d.At("initial_step").FailValue("must be <= 10 (a factor e^10 on the gains)");
+  }
   return t;
 }
 
@@ -542,7 +546,7 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
 }
 
 Requirements ReadRequirements(const JsonNode& rq, const Problem& pr) {
-  rq.ExpectObject({"description", "objective", "combine", "constraints"});
+  rq.ExpectObject({"description", "objective", "combine", "constraints", "fixed_penalty"});
   Requirements out;
   JsonNode obj = rq.At("objective");
   if (obj.Size() == 0) obj.Fail("must hold at least one term");
@@ -557,6 +561,7 @@ Requirements ReadRequirements(const JsonNode& rq, const Problem& pr) {
   const std::string combine = rq.String("combine", std::string("sum"));
   if (combine != "sum" && combine != "max") rq.At("combine").FailValue("must be sum or max");
   out.minmax = combine == "max";
+  if (rq.Has("fixed_penalty")) out.fixed_penalty = rq.Positive("fixed_penalty", 1.0);
   if (auto cs = rq.Get("constraints")) {
     for (size_t i = 0; i < cs->Size(); ++i) {
       JsonNode c = cs->Index(i);
@@ -723,7 +728,7 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
       } else if (out.method == "tune") {
         d.ExpectObject({"name", "method", "description", "algorithm", "local_algorithm", "start",
                         "start_K", "max_evaluations", "max_wall_time_s", "xtol_rel", "ftol_rel", "seed",
-                        "starts", "bound_factor", "start_spread"});
+                        "starts", "bound_factor", "start_spread", "initial_step"});
         out.tune = ReadTune(d, nz, P.num_inputs());
       } else if (out.method == "place") {
         d.ExpectObject({"name", "method", "description", "poles"});

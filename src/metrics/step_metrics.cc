@@ -58,11 +58,72 @@ Settling SettlingTime(const Eigen::Ref<const Eigen::VectorXd>& t,
 double Rms(const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Ref<const Eigen::VectorXd>& y) {
   const Eigen::Index K = y.size();
   if (K < 2) return K == 1 ? std::abs(y(0)) : 0.0;
-  double integral = 0;
-  for (Eigen::Index k = 0; k + 1 < K; ++k)
-    integral += 0.5 * (y(k) * y(k) + y(k + 1) * y(k + 1)) * (t(k + 1) - t(k));
+  // Trapezoid rule as one vectorised expression (no temporaries).
+  const Eigen::Index n = K - 1;
+  const double integral =
+      0.5 * ((y.head(n).array().square() + y.tail(n).array().square()) * (t.tail(n) - t.head(n)).array()).sum();
   return std::sqrt(integral / (t(K - 1) - t(0)));
 }
+
+namespace {
+
+// Settling of e = y - yf for up to three bands in one backward pass over y, in chunks whose
+// largest |e| (a vectorised reduction) is compared first: a chunk inside every band still being
+// looked for is skipped whole. Same definition and interpolation as SettlingTime.
+void SettleBands(const Eigen::Ref<const Eigen::VectorXd>& t, const Eigen::Ref<const Eigen::VectorXd>& y,
+                 double yf, const double* bands, Settling** out, int nb) {
+  const Eigen::Index K = y.size();
+  Eigen::Index exit_at[3] = {-1, -1, -1};  // last index with |e| > band (-1: none)
+  bool open[3] = {false, false, false};
+  int left = 0;
+  for (int i = 0; i < nb; ++i) {
+    out[i]->band = bands[i];
+    if (!std::isfinite(bands[i])) continue;
+    if (std::abs(y(K - 1) - yf) > bands[i]) {
+      out[i]->status = SettlingStatus::kNotSettled;
+      continue;
+    }
+    open[i] = true;
+    ++left;
+  }
+  constexpr Eigen::Index kChunk = 32;
+  Eigen::Index hi = K;  // [lo, hi) is the chunk
+  while (left > 0 && hi > 0) {
+    const Eigen::Index lo = std::max<Eigen::Index>(0, hi - kChunk);
+    double smallest = INFINITY;
+    for (int i = 0; i < nb; ++i)
+      if (open[i]) smallest = std::min(smallest, bands[i]);
+    const double m = (y.segment(lo, hi - lo).array() - yf).abs().maxCoeff();
+    if (m > smallest) {
+      for (Eigen::Index k = hi - 1; k >= lo && left > 0; --k) {
+        const double a = std::abs(y(k) - yf);
+        for (int i = 0; i < nb; ++i)
+          if (open[i] && a > bands[i]) {
+            exit_at[i] = k;
+            open[i] = false;
+            --left;
+          }
+      }
+    }
+    hi = lo;
+  }
+  for (int i = 0; i < nb; ++i) {
+    Settling& s = *out[i];
+    if (s.status == SettlingStatus::kNotSettled || !std::isfinite(bands[i])) continue;
+    s.status = SettlingStatus::kSettled;
+    const Eigen::Index k = exit_at[i] + 1;  // first index of the final stay inside the band
+    if (k == 0) {
+      s.time_s = t(0);
+      continue;
+    }
+    const double a = y(k - 1) - yf, b = y(k) - yf;
+    const double level = a > 0 ? bands[i] : -bands[i];
+    const double frac = (a - level) / (a - b);
+    s.time_s = t(k - 1) + std::clamp(frac, 0.0, 1.0) * (t(k) - t(k - 1));
+  }
+}
+
+}  // namespace
 
 OutputMetrics ComputeOutputMetrics(const Eigen::Ref<const Eigen::VectorXd>& t,
                                    const Eigen::Ref<const Eigen::VectorXd>& y,
@@ -72,35 +133,50 @@ OutputMetrics ComputeOutputMetrics(const Eigen::Ref<const Eigen::VectorXd>& t,
   OutputMetrics m;
   const Eigen::Index K = y.size();
   if (K == 0) return m;
+  // 0 * y_k is NaN exactly when y_k is not finite: one vectorised sum instead of a scalar scan.
+  const bool finite = std::isfinite((y.array() * 0.0).sum());
+  // Vectorised reductions first; the first index of a maximum is then found by a scan that
+  // stops there. max_k (y_k - c) = max_k y_k - c exactly (rounding is monotone).
+  const double ymax = finite ? y.maxCoeff() : NAN, ymin = finite ? y.minCoeff() : NAN;
   Eigen::Index ip = 0;
-  for (Eigen::Index k = 1; k < K; ++k)
-    if (std::abs(y(k)) > std::abs(y(ip))) ip = k;
+  if (finite) {
+    const double peak = std::max(std::abs(ymax), std::abs(ymin));
+    while (std::abs(y(ip)) != peak) ++ip;
+  } else {
+    for (Eigen::Index k = 1; k < K; ++k)
+      if (std::abs(y(k)) > std::abs(y(ip))) ip = k;
+  }
   m.peak = std::abs(y(ip));
   m.peak_time_s = t(ip);
   m.rms = Rms(t, y);
   if (input_amplitude > 0 && std::isfinite(input_amplitude)) m.peak_over_input = m.peak / input_amplitude;
   m.final_value = final_value;
   m.final_deviation = NAN;
-  if (!final_value || !y.allFinite()) return m;
+  if (!final_value || !finite) return m;
   m.final_deviation = std::abs(y(K - 1) - *final_value);
   const double yf = *final_value;
-  const Eigen::VectorXd e = y.array() - yf;
+  const double emax = ymax - yf, emin = ymin - yf;
+  const double eabs = std::max(std::abs(emax), std::abs(emin));
   Eigen::Index ie = 0;
-  for (Eigen::Index k = 1; k < K; ++k)
-    if (std::abs(e(k)) > std::abs(e(ie))) ie = k;
-  const double ep = e(ie);
-  m.settling_peak_relative = SettlingTime(t, e, options.settling_band * std::abs(ep));
-  if (ep == 0) m.settling_peak_relative.status = SettlingStatus::kSettled;
+  while (std::abs(y(ie) - yf) != eabs) ++ie;
+  const double ep = y(ie) - yf;
+  double bands[3];
+  Settling* outs[3];
+  int nb = 0;
+  bands[nb] = options.settling_band * std::abs(ep);
+  outs[nb++] = &m.settling_peak_relative;
   if (yf != 0) {
-    m.settling_step_relative = SettlingTime(t, e, options.settling_band * std::abs(yf));
-    const double sgn = yf > 0 ? 1.0 : -1.0;
-    m.overshoot_percent = 100.0 * std::max(0.0, (sgn * e).maxCoeff()) / std::abs(yf);
+    bands[nb] = options.settling_band * std::abs(yf);
+    outs[nb++] = &m.settling_step_relative;
+    m.overshoot_percent = 100.0 * std::max(0.0, yf > 0 ? emax : -emin) / std::abs(yf);
   }
-  if (options.absolute_band > 0) m.settling_absolute = SettlingTime(t, e, options.absolute_band);
-  if (ep != 0) {
-    const double sgn = ep > 0 ? 1.0 : -1.0;
-    m.rebound_percent = 100.0 * std::max(0.0, (-sgn * e).maxCoeff()) / std::abs(ep);
+  if (options.absolute_band > 0) {
+    bands[nb] = options.absolute_band;
+    outs[nb++] = &m.settling_absolute;
   }
+  SettleBands(t, y, yf, bands, outs, nb);
+  if (ep == 0) m.settling_peak_relative.status = SettlingStatus::kSettled;
+  if (ep != 0) m.rebound_percent = 100.0 * std::max(0.0, ep > 0 ? -emin : emax) / std::abs(ep);
   return m;
 }
 

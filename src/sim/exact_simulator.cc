@@ -33,6 +33,8 @@ constexpr int kBlock = 16;
 // block is cheap; its serial part is then 1 / 64 of the steps. A power of two (E^B by squaring).
 constexpr int kRowBlock = 64;
 constexpr int kRowBlockLog2 = 6;
+// Runs shorter than this are stepped one sample at a time (the stacked rows would not pay off).
+constexpr int kShortRun = 16;
 
 // Input-generator states appended to xi: p, c1 (always) and a sin(theta), a cos(theta).
 int AugmentedSize(int N, bool sinusoid) { return N + (sinusoid ? 4 : 2); }
@@ -70,6 +72,8 @@ struct ExactSimulator::Cache {
   Eigen::MatrixXd Ccl_rows, Hrows, Hx;   // selected rows: r x N, their augmented form r x Na
   Eigen::VectorXd dcl_rows, d1_rows;
   Eigen::VectorXd xcur;
+  Entry step;          // one full grid step of a polynomial piece (short runs), valid if step_h > 0
+  double step_h = -1;
 
   void Generator(double h, bool sinusoid, double omega) {
     const int N = static_cast<int>(Acl.rows());
@@ -112,6 +116,7 @@ struct ExactSimulator::Cache {
       return;
     entries.clear();
     row_entries.clear();
+    step_h = -1;
     key_Acl = Acl;
     key_bcl = bcl;
   }
@@ -196,6 +201,12 @@ void MakeGrid(double horizon, double dt, Eigen::VectorXd* t) {
 // a scan of the grid.
 int FullSteps(const Eigen::VectorXd& t, int k, double dt, double eps, double brk) {
   const int K = static_cast<int>(t.size());
+  if (brk < t(k) + 16 * dt) {
+    // A near breakpoint (a sampled profile has one at every sample): the short scan is cheaper.
+    int L = 0;
+    while (k + L + 1 < K && std::abs(t(k + L + 1) - t(k + L) - dt) <= eps && t(k + L + 1) <= brk + eps) ++L;
+    return L;
+  }
   int j = K - 1;  // last sample reached by full steps
   if (j > k && std::abs(t(j) - t(j - 1) - dt) > eps) --j;
   if (brk < INFINITY) {
@@ -454,8 +465,17 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
       hold = PieceHolding(pieces, t, hold);
       s = road::PieceValue(pieces[hold], t);
     }
-    if (ry > 0) traj->Y.col(k).noalias() = c.Hx.topLeftCorner(ry, N) * xi + c.Hx.topRightCorner(ry, 1) * s;
-    if (ru > 0) traj->U.col(k).noalias() = c.Hx.bottomLeftCorner(ru, N) * xi + c.Hx.bottomRightCorner(ru, 1) * s;
+    // Plain loops: at these sizes Eigen's dynamic products cost more in dispatch than in flops.
+    const Eigen::Index hr = c.Hx.rows();
+    const double* H = c.Hx.data();
+    const double* x = xi.data();
+    double* y = traj->Y.data() + static_cast<Eigen::Index>(k) * ry;
+    double* u = traj->U.data() + static_cast<Eigen::Index>(k) * ru;
+    for (int i = 0; i < ry + ru; ++i) {
+      double acc = H[N * hr + i] * s;
+      for (int j = 0; j < N; ++j) acc += H[j * hr + i] * x[j];
+      (i < ry ? y[i] : u[i - ry]) = acc;
+    }
   };
 
   auto partial = [&](double t, double h) {
@@ -474,6 +494,31 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
   auto run = [&](int k, int L) {
     const road::SignalPiece& p = pieces[piece];
     const bool sinusoid = p.amplitude != 0;
+    if (!sinusoid && L < kShortRun) {
+      // A short run of a polynomial piece (a sampled profile has a knot at every sample): step
+      // by step with one exponential, xi+ = T [xi; p; c1], plain loops.
+      if (c.step_h != dt) {
+        c.Compute(dt, false, 0.0, false, &c.step);
+        c.step_h = dt;
+      }
+      const double* T = c.step.T.data();
+      c.next.resize(N);
+      for (int j = 0; j < L; ++j) {
+        const double pv = p.c0 + p.c1 * (traj->t(k + j) - p.start_s);
+        const double* x = xi.data();
+        double* xn = c.next.data();
+        for (int i = 0; i < N; ++i) {
+          double acc = T[N * N + i] * pv + T[(N + 1) * N + i] * p.c1;
+          for (int m2 = 0; m2 < N; ++m2) acc += T[m2 * N + i] * x[m2];
+          xn[i] = acc;
+        }
+        xi.swap(c.next);
+        sample(k + j + 1);
+      }
+      finite = xi.allFinite();
+      st.steps += L;
+      return;
+    }
     Cache::RowEntry& e = c.RowFull(dt, sinusoid, sinusoid ? p.omega : 0.0, ry);
     const int Na = static_cast<int>(e.TB.cols());
     const int nblocks = (L + kRowBlock - 1) / kRowBlock;

@@ -174,7 +174,7 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
     opt.set_xtol_rel(spec.xtol_rel);
     opt.set_ftol_rel(spec.ftol_rel);
     if (m > 0) opt.add_inequality_mconstraint(Run::G, &run, std::vector<double>(m, kConstraintTolerance));
-    if (!alg.global) opt.set_initial_step(std::vector<double>(n, std::min(0.5, bound / 2)));
+    if (!alg.global) opt.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
     nlopt::opt local(Lookup(spec.local_algorithm).algorithm, n);
     if (spec.algorithm == "G_MLSL_LDS") {
       local.set_xtol_rel(spec.xtol_rel);
@@ -192,7 +192,7 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
       inner.set_xtol_rel(spec.xtol_rel);
       inner.set_ftol_rel(spec.ftol_rel);
       inner.set_maxeval(static_cast<int>(budget));
-      if (!alg.global) inner.set_initial_step(std::vector<double>(n, std::min(0.5, bound / 2)));
+      if (!alg.global) inner.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
       outer.set_local_optimizer(inner);
       result.algorithm = "AUGLAG(" + spec.algorithm + ")";
     }

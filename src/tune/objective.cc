@@ -11,9 +11,9 @@ namespace {
 // Penalty for a metric a stable, simulated candidate does not have (NaN), in violation units.
 constexpr double kUndefinedViolation = 1e3;
 
-double SettlingOrPenalty(const metrics::Settling& s, double final_deviation, double horizon_s) {
+double SettlingOrPenalty(const metrics::Settling& s, double final_deviation, double horizon_s, bool graded) {
   if (s.status == metrics::SettlingStatus::kSettled) return s.time_s;
-  if (s.status == metrics::SettlingStatus::kNotSettled && s.band > 0 && std::isfinite(final_deviation))
+  if (graded && s.status == metrics::SettlingStatus::kNotSettled && s.band > 0 && std::isfinite(final_deviation))
     return horizon_s * (1 + std::log(std::max(final_deviation / s.band, 1.0)));
   return NAN;
 }
@@ -26,10 +26,10 @@ double CandidateValue::max_violation() const {
   return violations.empty() ? 0 : m;
 }
 
-double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& m, double horizon_s) {
-  if (metric == "settling_time_s") return SettlingOrPenalty(m.settling_peak_relative, m.final_deviation, horizon_s);
-  if (metric == "settling_time_step_relative_s") return SettlingOrPenalty(m.settling_step_relative, m.final_deviation, horizon_s);
-  if (metric == "settling_time_absolute_s") return SettlingOrPenalty(m.settling_absolute, m.final_deviation, horizon_s);
+double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& m, double horizon_s, bool graded) {
+  if (metric == "settling_time_s") return SettlingOrPenalty(m.settling_peak_relative, m.final_deviation, horizon_s, graded);
+  if (metric == "settling_time_step_relative_s") return SettlingOrPenalty(m.settling_step_relative, m.final_deviation, horizon_s, graded);
+  if (metric == "settling_time_absolute_s") return SettlingOrPenalty(m.settling_absolute, m.final_deviation, horizon_s, graded);
   if (metric == "overshoot_percent") return m.overshoot_percent ? *m.overshoot_percent : NAN;
   if (metric == "rebound_percent") return m.final_value ? m.rebound_percent : NAN;
   if (metric == "peak") return m.peak;
@@ -117,7 +117,7 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
   if (!r.status.ok) return NAN;
   if (!ref.output.empty()) {
     const int io = problem_.plant.OutputIndex(ref.output);
-    return PenalisedMetric(ref.metric, r.outputs[io], sc.simulation.horizon_s);
+    return PenalisedMetric(ref.metric, r.outputs[io], sc.simulation.horizon_s, !problem_.requirements.fixed_penalty);
   }
   if (ref.metric == "peak_control_N") return r.peak_control_N.maxCoeff();
   if (ref.metric == "rms_control_N") return r.rms_control_N.maxCoeff();
@@ -147,7 +147,8 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
     return true;
   };
   auto mark = [&](const MetricRef& r) {
-    if (r.scenario != sc.name) return;
+    // Metrics that need no simulation of the scenario (Lyapunov comfort, poles).
+    if (r.scenario != sc.name || r.metric == "stationary_comfort_aw" || r.metric == "spectral_abscissa") return;
     if (!r.output.empty()) {
       if (!need_output(problem_.plant.OutputIndex(r.output))) o.selective = false;
     } else if (r.metric == "peak_control_N" || r.metric == "rms_control_N") {
@@ -212,7 +213,7 @@ CandidateValue Objective::Evaluate(const Eigen::MatrixXd& K) {
   if (!v.stable) {
     // Rejected before any simulation: the penalty grows with the distance into instability.
     const double excess = problem_.plant.is_discrete() ? std::log(poles.spectral_radius) : poles.spectral_abscissa;
-    v.objective = kUnstablePenalty * (1 + std::min(std::max(excess, 0.0), 1e6));
+    v.objective = rq.fixed_penalty ? *rq.fixed_penalty : kUnstablePenalty * (1 + std::min(std::max(excess, 0.0), 1e6));
     v.term_values.assign(rq.objective.size(), NAN);
     v.constraint_values.assign(nc, NAN);
     v.violations.assign(nc, kUndefinedViolation * (1 + std::min(std::max(excess, 0.0), 1e6)));
@@ -235,7 +236,10 @@ CandidateValue Objective::Evaluate(const Eigen::MatrixXd& K) {
     }
     f = rq.minmax ? std::max(f, t.weight * m) : f + t.weight * m;
   }
-  v.objective = undefined || v.simulation_failed ? kUnstablePenalty / 10 + (std::isfinite(f) ? f : 0) : f;
+  if (undefined || v.simulation_failed)
+    v.objective = rq.fixed_penalty ? *rq.fixed_penalty : kUnstablePenalty / 10 + (std::isfinite(f) ? f : 0);
+  else
+    v.objective = f;
   v.feasible = !undefined && !v.simulation_failed;
   for (size_t j = 0; j < nc; ++j) {
     const double m = Metric(rq.constraints[j].ref, K, poles, &v);

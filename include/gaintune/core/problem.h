@@ -82,6 +82,10 @@ struct Requirements {
   std::vector<ObjectiveTerm> objective;  // weighted sum (or max) of terms
   bool minmax = false;                   // true: max of the weighted terms
   std::vector<ConstraintSpec> constraints;
+  // When set, an unstable candidate, a failed simulation or an undefined objective term (a
+  // response not settled within the horizon) scores exactly this instead of the graded
+  // penalties (the convention of the SciPy / Octave peers' objective, e.g. 1000).
+  std::optional<double> fixed_penalty;
 };
 
 // A tuner design: an optimiser run from a start gain.
@@ -98,6 +102,9 @@ struct TuneSpec {
   int starts = 1;                        // multi-start count (>= 1)
   double bound_factor = 100;             // each gain in [K0 / f, K0 f] (log scaling), f > 1
   double start_spread = 1.0;             // multi-start: log-uniform perturbation of +- this
+  // Local methods' first step in the log-gain coordinates (NLopt's initial step; the simplex of
+  // Nelder-Mead is p0 and p0 + initial_step e_i). Unset: min(0.5, ln(bound_factor) / 2).
+  std::optional<double> initial_step;
 };
 
 struct DesignSpec {

@@ -3,7 +3,8 @@
 // Each candidate: closed loop built, an unstable one rejected at once with a graded penalty,
 // every scenario the requirements name simulated (engine as the problem asks), metrics taken.
 // A metric a candidate does not have (a response not settled within the horizon) gets a graded
-// penalty, never a silent number: see PenalisedMetric.
+// penalty, never a silent number: see PenalisedMetric. Requirements::fixed_penalty replaces the
+// graded penalties of the objective by one constant (the peers' convention).
 #pragma once
 
 #include <memory>
@@ -76,7 +77,9 @@ class Objective {
 
 // A metric's value or, when the candidate does not have it, a graded penalty: a settling time
 // not reached within the horizon T is T (1 + ln(|e(T)| / band)), which grows with how far from
-// settled the response ends; other undefined metrics are NaN (the caller penalises).
-double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& m, double horizon_s);
+// settled the response ends; other undefined metrics are NaN (the caller penalises). With
+// graded = false an unsettled response is NaN too (Requirements::fixed_penalty).
+double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& m, double horizon_s,
+                       bool graded = true);
 
 }  // namespace gaintune::tune
