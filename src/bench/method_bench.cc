@@ -62,7 +62,7 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
   std::vector<std::string> methods = options.methods;
   if (methods.empty())
     methods = {"LN_COBYLA", "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD", "GN_CRS2_LM",
-               "GN_ISRES", "GN_DIRECT_L", "GN_ESCH", "G_MLSL_LDS", "ipopt"};
+               "GN_ISRES", "GN_DIRECT_L", "GN_ESCH", "G_MLSL_LDS", "GT_NELDERMEAD", "ipopt"};
   tune::Objective objective(pr);
   out.term_labels = objective.TermLabels();
   out.constraint_labels = objective.ConstraintLabels();

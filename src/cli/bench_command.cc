@@ -71,7 +71,7 @@ void AddBenchCommand(CLI::App& app, std::vector<Command>& commands) {
     for (const auto& m : o.methods) {
       static const std::vector<std::string> known = {"LN_COBYLA", "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD",
                                                      "GN_CRS2_LM", "GN_ISRES", "GN_DIRECT_L", "GN_ESCH",
-                                                     "G_MLSL_LDS", "ipopt"};
+                                                     "G_MLSL_LDS", "GT_NELDERMEAD", "ipopt"};
       if (std::find(known.begin(), known.end(), m) == known.end())
         throw BadInput("--methods " + m + ": unknown method");
     }

@@ -449,7 +449,7 @@ PlaceSpec ReadPlace(const JsonNode& n, int nz) {
 TuneSpec ReadTune(const JsonNode& d, int nz, int m) {
   TuneSpec t;
   static const char* kAlgorithms[] = {"LN_COBYLA", "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD", "GN_CRS2_LM",
-                                      "GN_ISRES", "GN_DIRECT_L", "GN_ESCH", "G_MLSL_LDS", "ipopt"};
+                                      "GN_ISRES", "GN_DIRECT_L", "GN_ESCH", "G_MLSL_LDS", "GT_NELDERMEAD", "ipopt"};
   t.algorithm = d.String("algorithm", t.algorithm);
   bool known = false;
   std::string list;

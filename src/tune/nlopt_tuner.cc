@@ -104,6 +104,91 @@ struct Run {
   }
 };
 
+// The textbook Nelder-Mead simplex method in the standard form of Lagarias, Reeds, Wright and
+// Wright, SIAM J. Optim. 9 (1998) 112-147: reflection 1, expansion 2, contraction 1/2 (outside
+// and inside), shrink 1/2; the initial simplex x0 and x0 + step e_i. This is the variant SciPy's
+// minimize(method='Nelder-Mead') documents (NLopt's LN_NELDERMEAD differs in its restarts and
+// tests), so a run on the peers' objective compares like with like. Points are clamped to the
+// bounds. Minimises the tuner's ranking key: the objective of a feasible point, else a large
+// constant plus the worst violation (constraints as an extreme barrier).
+std::string StandardNelderMead(Run& run, std::vector<double> x0, const std::vector<double>& lo,
+                               const std::vector<double>& hi, double step, long budget, double xtol,
+                               double ftol_rel) {
+  const size_t n = x0.size();
+  const long start = run.result->evaluations;
+  auto used = [&]() { return run.result->evaluations - start; };
+  auto f = [&](std::vector<double>& x) {
+    for (size_t i = 0; i < n; ++i) x[i] = std::clamp(x[i], lo[i], hi[i]);
+    run.last_x.clear();  // every call is an evaluation (a repeated point too), so budgets end
+    const CandidateValue& v = run.At(x.data(), static_cast<unsigned>(n));
+    return v.feasible ? v.objective : 1e12 + std::max(v.max_violation(), 0.0) + 1e-9 * v.objective;
+  };
+  auto stopped = [&]() { return run.stop && run.stop->load(); };
+  std::vector<std::vector<double>> sim(n + 1, x0);
+  std::vector<double> fs(n + 1);
+  fs[0] = f(sim[0]);
+  for (size_t i = 0; i < n && used() < budget; ++i) {
+    sim[i + 1][i] += step;
+    fs[i + 1] = f(sim[i + 1]);
+  }
+  if (used() < static_cast<long>(n) + 1) return "max_evaluations reached";
+  std::vector<size_t> order(n + 1);
+  std::vector<double> xbar(n), xr(n), xe(n), xc(n);
+  while (true) {
+    for (size_t i = 0; i <= n; ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return fs[a] < fs[b]; });
+    std::vector<std::vector<double>> s2(n + 1);
+    std::vector<double> f2(n + 1);
+    for (size_t i = 0; i <= n; ++i) {
+      s2[i] = sim[order[i]];
+      f2[i] = fs[order[i]];
+    }
+    sim.swap(s2);
+    fs.swap(f2);
+    if (stopped()) return "interrupted";
+    double dx = 0, df = 0;
+    for (size_t i = 1; i <= n; ++i) {
+      df = std::max(df, std::abs(fs[i] - fs[0]));
+      for (size_t j = 0; j < n; ++j) dx = std::max(dx, std::abs(sim[i][j] - sim[0][j]));
+    }
+    if (dx <= xtol && df <= ftol_rel * std::abs(fs[0])) return "xtol_rel and ftol_rel reached";
+    if (used() >= budget) return "max_evaluations reached";
+    for (size_t j = 0; j < n; ++j) {
+      double c = 0;
+      for (size_t i = 0; i < n; ++i) c += sim[i][j];
+      xbar[j] = c / static_cast<double>(n);
+    }
+    const std::vector<double>& xw = sim[n];
+    for (size_t j = 0; j < n; ++j) xr[j] = 2 * xbar[j] - xw[j];
+    const double fr = f(xr);
+    bool shrink = false;
+    if (fr < fs[0]) {
+      if (used() >= budget) { sim[n] = xr; fs[n] = fr; continue; }
+      for (size_t j = 0; j < n; ++j) xe[j] = 3 * xbar[j] - 2 * xw[j];
+      const double fe = f(xe);
+      if (fe < fr) { sim[n] = xe; fs[n] = fe; } else { sim[n] = xr; fs[n] = fr; }
+    } else if (fr < fs[n - 1]) {
+      sim[n] = xr;
+      fs[n] = fr;
+    } else if (used() >= budget) {
+      continue;
+    } else if (fr < fs[n]) {
+      for (size_t j = 0; j < n; ++j) xc[j] = 1.5 * xbar[j] - 0.5 * xw[j];  // outside contraction
+      const double fc = f(xc);
+      if (fc <= fr) { sim[n] = xc; fs[n] = fc; } else { shrink = true; }
+    } else {
+      for (size_t j = 0; j < n; ++j) xc[j] = 0.5 * xbar[j] + 0.5 * xw[j];  // inside contraction
+      const double fc = f(xc);
+      if (fc < fs[n]) { sim[n] = xc; fs[n] = fc; } else { shrink = true; }
+    }
+    if (shrink)
+      for (size_t i = 1; i <= n && used() < budget; ++i) {
+        for (size_t j = 0; j < n; ++j) sim[i][j] = sim[0][j] + 0.5 * (sim[i][j] - sim[0][j]);
+        fs[i] = f(sim[i]);
+      }
+  }
+}
+
 }  // namespace
 
 std::vector<int> FreeGainEntries(const Eigen::MatrixXd& K0) {
@@ -135,9 +220,10 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
     result.value = objective.Evaluate(K0);
     return result;
   }
-  NloptAlgorithm alg;
+  const bool standard_nm = spec.algorithm == "GT_NELDERMEAD";
+  NloptAlgorithm alg{nlopt::LN_NELDERMEAD, false, false};
   try {
-    alg = Lookup(spec.algorithm);
+    if (!standard_nm) alg = Lookup(spec.algorithm);
   } catch (const std::invalid_argument& e) {
     result.ok = false;
     result.status = std::string("failed: ") + e.what();
@@ -160,6 +246,12 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
     const double time_left = spec.max_wall_time_s - result.wall_time_s;
     if (remaining <= 0 || time_left <= 0 || result.interrupted) break;
     const long budget = s + 1 == spec.starts ? remaining : std::max(1L, remaining / (spec.starts - s));
+    if (standard_nm) {
+      status = StandardNelderMead(run, x, lo, hi, spec.initial_step.value_or(std::min(0.5, bound / 2)), budget,
+                                  spec.xtol_rel, spec.ftol_rel);
+      if (result.interrupted) status = "interrupted";
+      continue;
+    }
     nlopt::srand(spec.seed + static_cast<unsigned long>(s));
     const bool wrap = !alg.native_constraints && m > 0;
     nlopt::opt inner(alg.algorithm, n);

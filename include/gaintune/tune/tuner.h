@@ -5,7 +5,9 @@
 // |x_ij| <= ln(bound_factor): one step size fits gains that differ by orders of magnitude.
 // NLopt: LN_COBYLA and GN_ISRES take the constraints natively; LN_BOBYQA, LN_SBPLX,
 // LN_NELDERMEAD, GN_CRS2_LM, GN_DIRECT_L, GN_ESCH and G_MLSL_LDS (with a local method) run
-// inside NLopt's AUGLAG. The same problem, start and seed give bit-identical results.
+// inside NLopt's AUGLAG. GT_NELDERMEAD is gaintune's own textbook Nelder-Mead (Lagarias et al.
+// 1998, the variant SciPy uses; constraints as an extreme barrier), for like-for-like
+// comparisons with the peers. The same problem, start and seed give bit-identical results.
 #pragma once
 
 #include <atomic>
