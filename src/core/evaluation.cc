@@ -15,14 +15,16 @@ constexpr double kSteadyStateZeroTolerance = 1e-9;
 // Steady state of the loop's rows for a constant input s_final (continuous: Acl xi = -b s;
 // discrete: (I - Acl) xi = b s). Empty when the loop is not asymptotically stable or the limit
 // would be exceeded in steady state.
-std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_final) {
+std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_final, bool known_stable) {
   Eigen::MatrixXd Acl, Ccl;
   Eigen::VectorXd bcl, dcl;
   L.Linear(&Acl, &bcl, &Ccl, &dcl);
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl, false);
-  for (Eigen::Index i = 0; i < Acl.rows(); ++i) {
-    const std::complex<double> z = eig.eigenvalues()(i);
-    if (L.discrete ? std::abs(z) >= 1 : z.real() >= 0) return std::nullopt;
+  if (!known_stable) {
+    Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl, false);
+    for (Eigen::Index i = 0; i < Acl.rows(); ++i) {
+      const std::complex<double> z = eig.eigenvalues()(i);
+      if (L.discrete ? std::abs(z) >= 1 : z.real() >= 0) return std::nullopt;
+    }
   }
   Eigen::MatrixXd M = L.discrete ? Eigen::MatrixXd(Eigen::MatrixXd::Identity(Acl.rows(), Acl.cols()) - Acl)
                                  : Eigen::MatrixXd(-Acl);
@@ -65,7 +67,8 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   }
   const sim::OutputSelection* sel = options.selective ? &selection : nullptr;
   out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel);
-  ComputeScenarioMetrics(L, sc, out);
+  const bool rms = options.rms || !options.selective;
+  ComputeScenarioMetrics(L, sc, out, options.known_stable, rms);
 
   if (options.cross_check && out->status.ok && !P.is_discrete()) {
     // Only a loop that stayed linear has an exact twin; a saturated one is CVODE only.
@@ -77,7 +80,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
       twin.status = checker_.Simulate(L, sc.input, other, &twin.trajectory, sel);
       out->cross_check_engine = twin.status.engine;
       if (twin.status.ok) {
-        ComputeScenarioMetrics(L, sc, &twin);
+        ComputeScenarioMetrics(L, sc, &twin, options.known_stable, rms);
         const auto a = FlattenMetrics(*out), b = FlattenMetrics(twin);
         double worst = 0;
         for (const auto& [name, va] : a)
@@ -92,12 +95,13 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   }
 }
 
-void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& sc, ScenarioResult* out) const {
+void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& sc, ScenarioResult* out,
+                                       bool known_stable, bool rms) const {
   const auto& P = problem_.plant;
   const auto& roles = problem_.roles;
   const sim::Trajectory& tr = out->trajectory;
   const int q = P.num_outputs();
-  out->output_names = P.output_names;
+  if (out->output_names != P.output_names) out->output_names = P.output_names;
   out->outputs.assign(q, metrics::OutputMetrics{});
   out->output_computed.assign(q, false);
   out->peak_control_N.resize(0);
@@ -111,8 +115,10 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   if (!out->status.ok || tr.num_samples() == 0) return;
   const auto final_input = sc.input.FinalValue();
   std::optional<Eigen::VectorXd> steady;
-  if (final_input) steady = SteadyRows(L, *final_input);
-  metrics::StepMetricsOptions no_absolute = sc.step_metrics;
+  if (final_input) steady = SteadyRows(L, *final_input, known_stable);
+  metrics::StepMetricsOptions with_absolute = sc.step_metrics;
+  with_absolute.rms = rms;
+  metrics::StepMetricsOptions no_absolute = with_absolute;
   no_absolute.absolute_band = 0;
   for (int i = 0; i < q; ++i) {
     const int row = tr.RowIndex(i);
@@ -125,14 +131,14 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
     const std::string& unit = P.output_units[i];
     const bool metres = unit == "m" || unit.empty();
     out->outputs[i] = metrics::ComputeOutputMetrics(tr.t, tr.Y.row(row).transpose(), yf, sc.input_amplitude,
-                                                    metres ? sc.step_metrics : no_absolute);
+                                                    metres ? with_absolute : no_absolute);
   }
   const int m = tr.U.rows() == L.num_inputs() && tr.U.cols() == tr.num_samples() ? L.num_inputs() : 0;
   out->peak_control_N.resize(m);
   out->rms_control_N.resize(m);
   for (int i = 0; i < m; ++i) {
     out->peak_control_N(i) = tr.U.row(i).cwiseAbs().maxCoeff();
-    out->rms_control_N(i) = metrics::Rms(tr.t, tr.U.row(i).transpose());
+    out->rms_control_N(i) = rms ? metrics::Rms(tr.t, tr.U.row(i).transpose()) : NAN;
     if (L.saturates() && out->peak_control_N(i) >= L.umax(i) * (1 - 1e-12)) out->actuator_limit_reached = true;
   }
   auto computed = [&](int output) { return output >= 0 && out->output_computed[output]; };

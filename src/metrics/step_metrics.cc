@@ -195,7 +195,7 @@ OutputMetrics ComputeOutputMetrics(const Eigen::Ref<const Eigen::VectorXd>& t,
   }
   m.peak = std::abs(y(ip));
   m.peak_time_s = t(ip);
-  m.rms = Rms(t, y);
+  m.rms = options.rms ? Rms(t, y) : NAN;
   if (input_amplitude > 0 && std::isfinite(input_amplitude)) m.peak_over_input = m.peak / input_amplitude;
   m.final_value = final_value;
   m.final_deviation = NAN;

@@ -65,10 +65,11 @@ struct ExactSimulator::Cache {
     int ry = 0;                        // the first ry rows of H are rows of Y, the others of U
     Eigen::MatrixXd Ry, Ru;            // rows of H e^{G j h}, j = 1..kRowBlock: (kRowBlock ry) x Na, U likewise
     Eigen::MatrixXd TB;                // xi rows of e^{G kRowBlock h}: N x Na
-    std::vector<Eigen::MatrixXd> pow;  // e^{G 2^i h}, i = 0..log2(kRowBlock) - 1
+    std::vector<Eigen::MatrixXd> pow;  // e^{G 2^i h}, i = 0..log2(kRowBlock)
     std::vector<std::pair<int, Eigen::MatrixXd>> tails;  // xi rows of e^{G j h} for run tails j
   };
-  std::deque<RowEntry> row_entries;
+  std::deque<RowEntry> row_entries;  // the first row_used belong to the current loop
+  size_t row_used = 0;
   Eigen::MatrixXd Ccl_rows, Hrows, Hx;   // selected rows: r x N, their augmented form r x Na
   Eigen::VectorXd dcl_rows, d1_rows;
   Eigen::VectorXd xcur;
@@ -115,7 +116,7 @@ struct ExactSimulator::Cache {
         key_Acl == Acl && key_bcl == bcl)
       return;
     entries.clear();
-    row_entries.clear();
+    row_used = 0;
     step_h = -1;
     key_Acl = Acl;
     key_bcl = bcl;
@@ -142,12 +143,15 @@ struct ExactSimulator::Cache {
 
   RowEntry& RowFull(double h, bool sinusoid, double omega, int ry) {
     AugmentRows(sinusoid);
-    for (auto& e : row_entries)
+    for (size_t k = 0; k < row_used; ++k) {
+      RowEntry& e = row_entries[k];
       if (e.h == h && e.sinusoid == sinusoid && (!sinusoid || e.omega == omega) && e.ry == ry &&
           e.H.rows() == Hrows.rows() && e.H.cols() == Hrows.cols() && e.H == Hrows)
         return e;
-    row_entries.emplace_back();
-    RowEntry& e = row_entries.back();
+    }
+    // A new entry, in recycled storage when a previous loop left one (no allocation per gain).
+    if (row_used == row_entries.size()) row_entries.emplace_back();
+    RowEntry& e = row_entries[row_used++];
     const int N = static_cast<int>(Acl.rows());
     Generator(h, sinusoid, omega);
     e.h = h;
@@ -155,23 +159,50 @@ struct ExactSimulator::Cache {
     e.sinusoid = sinusoid;
     e.H = Hrows;
     e.ry = ry;
-    const Eigen::MatrixXd E1 = M.exp();
+    e.tails.clear();
+    if (e.pow.size() != kRowBlockLog2 + 1) e.pow.resize(kRowBlockLog2 + 1);
+    e.pow[0] = M.exp();
+    const Eigen::MatrixXd& E1 = e.pow[0];
     const Eigen::Index r = Hrows.rows(), ru = r - ry, Na = E1.rows();
-    Eigen::MatrixXd Rj = Hrows * E1, Rn;  // H e^{G j h}
     e.Ry.resize(kRowBlock * ry, Na);
     e.Ru.resize(kRowBlock * ru, Na);
-    for (int j = 1; j <= kRowBlock; ++j) {
-      if (j > 1) {
-        Rn.noalias() = Rj * E1;
-        Rj.swap(Rn);
+    // Rows of H e^{G j h}, j = 1..kRowBlock: each output row times E1, kRowBlock times, in plain
+    // loops (Eigen's dynamic row-times-matrix costs more in dispatch than its 49 multiply-adds).
+    double cur[64], nxt[64];
+    const bool small = Na <= 64;
+    for (Eigen::Index i = 0; i < r && small; ++i) {
+      for (Eigen::Index c = 0; c < Na; ++c) cur[c] = Hrows(i, c);
+      const bool is_y = i < ry;
+      Eigen::MatrixXd& R = is_y ? e.Ry : e.Ru;
+      const Eigen::Index rr = is_y ? ry : ru, i0 = is_y ? i : i - ry, ld = R.rows();
+      double* out = R.data();
+      for (int j = 1; j <= kRowBlock; ++j) {
+        for (Eigen::Index c = 0; c < Na; ++c) {
+          const double* col = E1.data() + c * Na;
+          double acc = 0;
+          for (Eigen::Index m2 = 0; m2 < Na; ++m2) acc += cur[m2] * col[m2];
+          nxt[c] = acc;
+        }
+        const Eigen::Index row = (j - 1) * rr + i0;
+        for (Eigen::Index c = 0; c < Na; ++c) {
+          out[c * ld + row] = nxt[c];
+          cur[c] = nxt[c];
+        }
       }
-      e.Ry.middleRows((j - 1) * ry, ry) = Rj.topRows(ry);
-      e.Ru.middleRows((j - 1) * ru, ru) = Rj.bottomRows(ru);
     }
-    e.pow.assign(1, E1);
-    for (int i = 1; i <= kRowBlockLog2; ++i) e.pow.push_back(e.pow.back() * e.pow.back());
-    e.TB = e.pow.back().topRows(N);
-    e.pow.pop_back();
+    if (!small) {
+      Eigen::MatrixXd Rj = Hrows * E1, Rn;  // H e^{G j h}
+      for (int j = 1; j <= kRowBlock; ++j) {
+        if (j > 1) {
+          Rn.noalias() = Rj * E1;
+          Rj.swap(Rn);
+        }
+        e.Ry.middleRows((j - 1) * ry, ry) = Rj.topRows(ry);
+        e.Ru.middleRows((j - 1) * ru, ru) = Rj.bottomRows(ru);
+      }
+    }
+    for (int i = 1; i <= kRowBlockLog2; ++i) e.pow[i].noalias() = e.pow[i - 1] * e.pow[i - 1];
+    e.TB = e.pow[kRowBlockLog2].topRows(N);
     return e;
   }
 

@@ -41,7 +41,11 @@ double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& 
 Objective::Objective(const Problem& problem) : problem_(problem), evaluator_(problem) {
   const auto& rq = problem_.requirements;
   if (rq.objective.empty()) throw std::invalid_argument("Objective: the problem's requirements have no objective terms");
-  for (const auto& sc : problem_.scenarios) options_.push_back(OptionsFor(sc));
+  for (const auto& sc : problem_.scenarios) {
+    options_.push_back(OptionsFor(sc));
+    options_.back().known_stable = true;  // Evaluate simulates stable candidates only
+    options_unchecked_.push_back(OptionsFor(sc));
+  }
   std::vector<bool> need(problem_.scenarios.size(), false);
   auto mark = [&](const MetricRef& r) {
     if (r.scenario.empty() || r.metric == "stationary_comfort_aw") return;
@@ -103,7 +107,7 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
   }
   ScenarioResult& r = results_[si];
   if (!simulated_[si]) {
-    evaluator_.EvaluateScenario(K, sc, options_[si], &r);
+    evaluator_.EvaluateScenario(K, sc, poles.stable ? options_[si] : options_unchecked_[si], &r);
     simulated_[si] = true;
     ++simulations_;
     ++v->simulations;
@@ -140,6 +144,7 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
   // outputs they name, the actuator force, the Wk-weighted acceleration for comfort.
   o.selective = true;
   o.control = false;
+  o.rms = false;
   const auto& roles = problem_.roles;
   auto need_output = [&](int i) {
     if (i < 0) return false;
@@ -149,6 +154,7 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
   auto mark = [&](const MetricRef& r) {
     // Metrics that need no simulation of the scenario (Lyapunov comfort, poles).
     if (r.scenario != sc.name || r.metric == "stationary_comfort_aw" || r.metric == "spectral_abscissa") return;
+    if (r.metric == "rms" || r.metric == "rms_control_N" || r.metric == "rms_body_acceleration") o.rms = true;
     if (!r.output.empty()) {
       if (!need_output(problem_.plant.OutputIndex(r.output))) o.selective = false;
     } else if (r.metric == "peak_control_N" || r.metric == "rms_control_N") {
@@ -170,6 +176,7 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
   if (!o.selective) {
     o.outputs.clear();
     o.control = true;
+    o.rms = true;
   }
   return o;
 }

@@ -97,6 +97,10 @@ struct EvaluationOptions {
   bool selective = false;
   std::vector<int> outputs;  // plant output indices
   bool control = true;
+  // The caller has found the loop asymptotically stable (a tuner checks the poles first): the
+  // steady state is then solved without a second eigenvalue decomposition.
+  bool known_stable = false;
+  bool rms = true;  // false (selective only): output and control rms are left NaN
 };
 
 class Evaluator {
@@ -114,7 +118,7 @@ class Evaluator {
 
  private:
   void ComputeScenarioMetrics(const sim::LoopModel& loop, const Scenario& scenario,
-                              ScenarioResult* out) const;
+                              ScenarioResult* out, bool known_stable, bool rms) const;
   const Problem& problem_;
   sim::Simulator simulator_;
   sim::Simulator checker_;

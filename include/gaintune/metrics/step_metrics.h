@@ -15,6 +15,7 @@ namespace gaintune::metrics {
 struct StepMetricsOptions {
   double settling_band = 0.02;  // relative band, in (0, 1)
   double absolute_band = 0;     // > 0: also report |e| <= absolute_band settling [output unit]
+  bool rms = true;              // false: rms is left NaN (a tuning objective that does not read it)
   void Validate() const;
 };
 
