@@ -3,6 +3,8 @@
 // because the right-hand side jumps there). With actuator limits each actuator is in a mode
 // (free, at +limit, at -limit); the right-hand side of a mode is linear and smooth, and the
 // switches are located by CVODE's root finding on u_lin -/+ limit, followed by CVodeReInit.
+// CVODE steps on its own (CV_ONE_STEP); the output grid is read off its interpolating
+// polynomial after each step.
 #include <cmath>
 #include <sstream>
 #include <vector>
@@ -32,9 +34,12 @@ struct CvodeSimulator::Impl {
   std::vector<int> mode;   // 0 free, +1 at +limit, -1 at -limit
   Eigen::VectorXd u, f;
   Eigen::MatrixXd Jm;
+  std::vector<N_Vector> dky;  // derivatives of the interpolating polynomial at a step's end
 
   ~Impl() { Free(); }
   void Free() {
+    for (N_Vector v : dky) N_VDestroy(v);
+    dky.clear();
     if (mem) CVodeFree(&mem);
     if (LS) SUNLinSolFree(LS);
     if (J) SUNMatDestroy(J);
@@ -196,64 +201,101 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
     }
     return true;
   };
-  for (int k = 1; k < K; ++k) {
-    const double tk = traj->t(k);
-    while (t < tk - eps) {
-      const int nxt = piece + 1;
-      const double brk = nxt < P ? pieces[nxt].start_s : INFINITY;
-      if (brk <= t + eps) {
-        // Cross a breakpoint: the input (and the mode) may jump.
-        piece = nxt;
-        im.piece = &pieces[piece];
-        if (model.saturates()) im.ModesFromState(t);
-        if (!restart(t)) return st;
-        continue;
+  // CVODE takes its own steps (CV_ONE_STEP); after each, the grid points it passed are read off
+  // its interpolating polynomial. CVode(CV_NORMAL) per grid point would do the same
+  // interpolation but cost a call with its checks per sample (about 0.2 us, more than a step of
+  // a small loop when the grid is fine). The polynomial is evaluated from its derivatives at the
+  // step's end, x(t) = sum_j x^(j)(t_n) (t - t_n)^j / j!, which is the same polynomial.
+  int filled = 0;  // grid samples 0..filled are done
+  std::vector<N_Vector>& dky = im.dky;
+  auto fill_to = [&](double t_end) -> bool {
+    if (filled + 1 >= K || traj->t(filled + 1) > t_end + eps) return true;
+    int q = 0;
+    if ((flag = CVodeGetLastOrder(im.mem, &q)) != CV_SUCCESS) {
+      fail(Call("CVodeGetLastOrder", flag), flag, t_end);
+      return false;
+    }
+    double tcur = t_end;
+    CVodeGetCurrentTime(im.mem, &tcur);
+    while (static_cast<int>(dky.size()) <= q) dky.push_back(N_VClone(im.y));
+    for (int j = 0; j <= q; ++j)
+      if ((flag = CVodeGetDky(im.mem, tcur, j, dky[j])) != CV_SUCCESS) {
+        fail(Call("CVodeGetDky", flag), flag, t_end);
+        return false;
       }
-      const double stop = std::min(brk, options.horizon_s);
-      if ((flag = CVodeSetStopTime(im.mem, stop)) != CV_SUCCESS) return fail(Call("CVodeSetStopTime", flag), flag, t);
-      const double target = std::min(tk, stop);
-      double tret = t;
-      flag = CVode(im.mem, target, im.y, &tret, CV_NORMAL);
-      if (flag < 0) {
-        long nst = 0;
-        CVodeGetNumSteps(im.mem, &nst);
-        st.steps += nst;
-        traj->xi.rightCols(K - k).setConstant(NAN);
-        return fail(Call("CVode", flag), flag, tret);
-      }
-      if (flag == CV_ROOT_RETURN) {
-        if ((flag = CVodeGetRootInfo(im.mem, rootsfound.data())) != CV_SUCCESS) return fail(Call("CVodeGetRootInfo", flag), flag, tret);
-        for (int i = 0; i < model.num_inputs(); ++i) {
-          const int up = rootsfound[2 * i], lo = rootsfound[2 * i + 1];
-          if (up > 0) im.mode[i] = 1;
-          else if (up < 0 && im.mode[i] == 1) im.mode[i] = 0;
-          if (lo < 0) im.mode[i] = -1;
-          else if (lo > 0 && im.mode[i] == -1) im.mode[i] = 0;
-        }
-        ++st.saturation_switches;
-        long nst = 0;
-        CVodeGetNumSteps(im.mem, &nst);
-        st.steps += nst;
-        t = tret;
-        if (!restart(t)) return st;
-        continue;
-      }
-      t = tret;
-      if (std::abs(t - stop) <= eps && stop == brk) {
-        long nst = 0;
-        CVodeGetNumSteps(im.mem, &nst);
-        st.steps += nst;
-        piece = nxt;
-        im.piece = &pieces[piece];
-        if (model.saturates()) im.ModesFromState(t);
-        if (!restart(t)) return st;
+    while (filled + 1 < K && traj->t(filled + 1) <= t_end + eps) {
+      ++filled;
+      const double d = traj->t(filled) - tcur;
+      double* x = traj->xi.col(filled).data();
+      // Horner in d: (((c_q d / q + c_{q-1}) d / (q-1) + ...) d + c_0.
+      const double* cq = N_VGetArrayPointer(dky[q]);
+      for (int i = 0; i < N; ++i) x[i] = cq[i];
+      for (int j = q - 1; j >= 0; --j) {
+        const double* cj = N_VGetArrayPointer(dky[j]);
+        const double f = d / (j + 1);
+        for (int i = 0; i < N; ++i) x[i] = cj[i] + x[i] * f;
       }
     }
-    traj->xi.col(k) = Eigen::Map<const Eigen::VectorXd>(N_VGetArrayPointer(im.y), N);
+    return true;
+  };
+  while (filled + 1 < K) {
+    const int nxt = piece + 1;
+    const double brk = nxt < P ? pieces[nxt].start_s : INFINITY;
+    if (brk <= t + eps) {
+      // Cross a breakpoint: the input (and the mode) may jump.
+      piece = nxt;
+      im.piece = &pieces[piece];
+      if (model.saturates()) im.ModesFromState(t);
+      if (!restart(t)) return st;
+      continue;
+    }
+    const double stop = std::min(brk, options.horizon_s);
+    if ((flag = CVodeSetStopTime(im.mem, stop)) != CV_SUCCESS) return fail(Call("CVodeSetStopTime", flag), flag, t);
+    double tret = t;
+    flag = CVode(im.mem, stop, im.y, &tret, CV_ONE_STEP);
+    if (flag < 0) {
+      long nst = 0;
+      CVodeGetNumSteps(im.mem, &nst);
+      st.steps += nst;
+      traj->xi.rightCols(K - filled - 1).setConstant(NAN);
+      return fail(Call("CVode", flag), flag, tret);
+    }
+    if (flag == CV_ROOT_RETURN) {
+      // Samples up to the switch come from the polynomial of the mode that was on.
+      if (!fill_to(tret)) return st;
+      if ((flag = CVodeGetRootInfo(im.mem, rootsfound.data())) != CV_SUCCESS) return fail(Call("CVodeGetRootInfo", flag), flag, tret);
+      for (int i = 0; i < model.num_inputs(); ++i) {
+        const int up = rootsfound[2 * i], lo = rootsfound[2 * i + 1];
+        if (up > 0) im.mode[i] = 1;
+        else if (up < 0 && im.mode[i] == 1) im.mode[i] = 0;
+        if (lo < 0) im.mode[i] = -1;
+        else if (lo > 0 && im.mode[i] == -1) im.mode[i] = 0;
+      }
+      ++st.saturation_switches;
+      long nst = 0;
+      CVodeGetNumSteps(im.mem, &nst);
+      st.steps += nst;
+      t = tret;
+      if (!restart(t)) return st;
+      continue;
+    }
+    if (!fill_to(tret)) return st;
+    t = tret;
+    if (std::abs(t - stop) <= eps) {
+      long nst = 0;
+      CVodeGetNumSteps(im.mem, &nst);
+      st.steps += nst;
+      if (stop == brk) {
+        piece = nxt;
+        im.piece = &pieces[piece];
+        if (model.saturates()) im.ModesFromState(t);
+      }
+      if (filled + 1 < K && !restart(t)) return st;
+    }
   }
   long nst = 0;
   CVodeGetNumSteps(im.mem, &nst);
-  st.steps += nst;
+  if (std::abs(t - options.horizon_s) > eps) st.steps += nst;  // not yet counted at the horizon stop
   traj->s.resize(K);
   traj->ds.resize(K);
   for (int k = 0; k < K; ++k) {
