@@ -21,16 +21,8 @@ Out Sh(const std::string& cmd) { return testing::RunCommand(cmd); }
 
 // The double-integrator tracking problem of tests/tune/tuner_test.cc with a tuner.
 fs::path WriteProblem(const std::string& name, const std::string& algorithm, long evaluations) {
-  nlohmann::json j = nlohmann::json::parse(R"({
-    "name": "tracking",
-    "plant": {"type": "state_space", "A": [[0, 1], [0, 0]], "B": [[0], [1]], "E": [[0], [0]],
-              "E1": [[-1], [0]], "C": [[1, 0]], "state_names": ["e", "v"], "output_names": ["e"],
-              "disturbance_names": ["r"]},
-    "simulation": {"horizon_s": 40, "output_step_s": 0.001, "cross_check": false},
-    "scenarios": [{"name": "step", "channel": "r", "input": {"type": "step", "amplitude": 1}}],
-    "requirements": {"objective": [{"metric": "rms", "scenario": "step", "output": "e"}],
-                     "constraints": [{"metric": "peak_control_N", "scenario": "step", "max": 1}]},
-    "designs": [{"name": "start", "K": [[0.5, 2.0]]}]})");
+  nlohmann::json j = testing::TrackingProblem();
+  j["simulation"]["cross_check"] = false;
   j["designs"].push_back({{"name", "tuned"}, {"method", "tune"}, {"algorithm", algorithm}, {"start", "start"},
                           {"max_evaluations", evaluations}, {"max_wall_time_s", 600}, {"bound_factor", 20}});
   const fs::path dir = fs::path(::testing::TempDir()) / ("gaintune_tune_" + name);

@@ -31,6 +31,10 @@ inline Problem LoadProblem(const std::string& relative) {
   return io::LoadProblemFile(SourcePath(relative));
 }
 
+// The double-integrator tracking problem whose tuning optimum is known in closed form
+// (tests/data/tracking_problem.json, its description derives it: k1 = k2 = 1 with |u| <= 1).
+inline nlohmann::json TrackingProblem() { return ReadJson("tests/data/tracking_problem.json"); }
+
 // A shell command's exit code and its stdout + stderr.
 struct CommandOutput {
   int code;

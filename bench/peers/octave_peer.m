@@ -21,6 +21,16 @@ function [Z, lam] = simulate_modal(K, P)
   Z = real((V .* c.') * exp(lam * P.T)) + zss;
 end
 
+function y = simulate_modal_y(K, P)
+  % y alone (row 3 of z): what an objective on y needs.
+  Acl = P.AZ - P.BZ * K(:)';
+  [V, L] = eig(Acl);
+  lam = diag(L);
+  zss = -Acl \ (P.EZ * P.step);
+  c = V \ (P.Z0 - zss);
+  y = real((V(3, :) .* c.') * exp(lam * P.T)) + zss(3);
+end
+
 function Z = simulate_lsim(K, P)
   Acl = P.AZ - P.BZ * K(:)';
   sys = ss(Acl, P.EZ, eye(5), zeros(5, 1));
@@ -121,6 +131,7 @@ r.version = OCTAVE_VERSION;
 pk = pkg("list", "control");
 r.control = pk{1}.version;
 r.simulate_exact_road_step = median_time(@() simulate_modal(Kp, P), reps, 0.05);
+r.simulate_exact_output = median_time(@() simulate_modal_y(Kp, P), reps, 0.05);
 r.simulate_exact_lsim = median_time(@() simulate_lsim(Kp, P), reps, 0.05);
 r.lqr = median_time(@() lqr_kernel(P), reps, 0.05);
 r.place = median_time(@() place_kernel(P), reps, 0.05);

@@ -1,38 +1,77 @@
 #!/bin/sh
-# Runs gaintune's micro-benchmarks, the SciPy peer and the GNU Octave peer in one run on this
-# machine, one core each (taskset when present, one BLAS thread), and prints medians and ratios.
+# Runs gaintune's micro-benchmarks and tuning runs, the SciPy peer and the GNU Octave peer in one
+# run on this machine, one core each (taskset when present, one BLAS thread), and prints medians
+# and ratios as markdown.
 #   bench/peers/run_peers.sh [BUILD_DIR] [REPETITIONS]
-# BUILD_DIR (default build-bench) must hold gaintune_micro_bench (cmake -DGAINTUNE_BUILD_BENCH=ON).
-# Writes bench/out/peers/{gaintune,scipy,octave}.json and prints a markdown report on stdout.
+# BUILD_DIR (default build-bench) must hold gaintune and gaintune_micro_bench
+# (cmake -DGAINTUNE_BUILD_BENCH=ON). GAINTUNE_BENCH_CPU picks the core (default 1).
+# Writes bench/out/peers/{gaintune,gaintune_peer_objective,gaintune_tune,scipy,octave}.json.
+#
+# The tuning comparison: bench/peers/peer_objective.json is the peers' objective as a gaintune
+# problem; `gaintune tune` runs its tuners (GT_NELDERMEAD: the textbook Nelder-Mead from the
+# peers' simplex, as SciPy; LN_NELDERMEAD: NLopt's variant; GN_CRS2_LM) and the tuner's own wall
+# time (result.json tuning.wall_time_s, no file writing) is compared with the peers' loops.
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 build=${1:-$root/build-bench}
 reps=${2:-9}
+cpu=${GAINTUNE_BENCH_CPU:-1}
 out=$root/bench/out/peers
 mkdir -p "$out"
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1
 pin=""
-if command -v taskset >/dev/null 2>&1; then pin="taskset -c 0"; fi
+if command -v taskset >/dev/null 2>&1; then pin="taskset -c $cpu"; fi
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
 
 echo "running gaintune_micro_bench ($reps repetitions)..." >&2
 $pin "$build/gaintune_micro_bench" --benchmark_repetitions="$reps" \
   --benchmark_report_aggregates_only=true --benchmark_format=json >"$out/gaintune.json"
+$pin "$build/gaintune_micro_bench" --problem "$here/peer_objective.json" --benchmark_filter='evaluate_candidate' \
+  --benchmark_repetitions="$reps" --benchmark_report_aggregates_only=true --benchmark_format=json \
+  >"$out/gaintune_peer_objective.json"
+echo "running gaintune tune on the peers' objective (5 runs per tuner)..." >&2
+for i in 1 2 3 4 5; do
+  $pin "$build/gaintune" tune "$here/peer_objective.json" --design nelder_mead_standard --design nelder_mead \
+    --design crs2 --out "$tmp/run$i" --quiet >/dev/null
+done
+/usr/bin/python3 - "$tmp" >"$out/gaintune_tune.json" <<'PY'
+import json, os, statistics, sys
+runs = sorted(d for d in os.listdir(sys.argv[1]) if d.startswith("run"))
+res = {}
+for r in runs:
+    for d in json.load(open(os.path.join(sys.argv[1], r, "result.json")))["designs"]:
+        t = d.get("tuning")
+        if not t:
+            continue
+        e = res.setdefault(d["name"], {"algorithm": t["algorithm"], "wall_time_s": []})
+        e["wall_time_s"].append(t["wall_time_s"])
+        e["evaluations"] = t["evaluations"]
+        e["objective"] = d["requirements"]["objective"]
+        e["K"] = d["K"][0]
+for e in res.values():
+    e["median_wall_time_s"] = statistics.median(e["wall_time_s"])
+json.dump(res, sys.stdout, indent=1)
+PY
 echo "running scipy_peer.py..." >&2
 $pin /usr/bin/python3 "$here/scipy_peer.py" "$reps" >"$out/scipy.json"
 echo "running octave_peer.m..." >&2
 $pin octave --no-gui --quiet "$here/octave_peer.m" "$reps" 2>/dev/null | grep '^{' >"$out/octave.json"
 
-/usr/bin/python3 - "$out" <<'PY'
-import json, os, platform, subprocess, sys
-out = sys.argv[1]
-g = json.load(open(os.path.join(out, "gaintune.json")))
+/usr/bin/python3 - "$out" "$cpu" <<'PY'
+import json, os, platform, sys
+out, cpu = sys.argv[1], sys.argv[2]
+unit = {"us": 1e-6, "ms": 1e-3, "ns": 1e-9, "s": 1.0}
+def medians(path, key="real_time"):
+    g = json.load(open(path))
+    return g, {b["run_name"]: b[key] * unit[b["time_unit"]] for b in g["benchmarks"] if b.get("aggregate_name") == "median"}
+g, med = medians(os.path.join(out, "gaintune.json"))
+_, cpu_med = medians(os.path.join(out, "gaintune.json"), "cpu_time")
+_, pmed = medians(os.path.join(out, "gaintune_peer_objective.json"))
+tn = json.load(open(os.path.join(out, "gaintune_tune.json")))
 s = json.load(open(os.path.join(out, "scipy.json")))
 o = json.load(open(os.path.join(out, "octave.json")))
-med = {b["run_name"]: b["real_time"] * {"us": 1e-6, "ms": 1e-3, "ns": 1e-9, "s": 1.0}[b["time_unit"]]
-       for b in g["benchmarks"] if b.get("aggregate_name") == "median"}
-cpu = {b["run_name"]: b["cpu_time"] * {"us": 1e-6, "ms": 1e-3, "ns": 1e-9, "s": 1.0}[b["time_unit"]]
-       for b in g["benchmarks"] if b.get("aggregate_name") == "median"}
 def fmt(x):
     if x is None: return "-"
     if x >= 1: return "%.2f s" % x
@@ -41,44 +80,57 @@ def fmt(x):
 def ratio(a, b):
     return "-" if a is None or b is None else "%.1fx" % (a / b)
 rows = [
-    ("exact simulation, 10 s road step", "simulate_exact_road_step", "simulate_exact_road_step", "simulate_exact_road_step"),
-    ("exact simulation, plant loop only (5 states, as the peers)", "simulate_exact_plant_only", "simulate_exact_road_step", "simulate_exact_road_step"),
-    ("exact simulation, lsim", "simulate_exact_road_step", "simulate_exact_lsim", "simulate_exact_lsim"),
-    ("ODE solver simulation (CVODE / Radau / lsode)", "simulate_cvode_road_step", "simulate_ode_road_step", "simulate_ode_road_step"),
-    ("LQR", "lqr", "lqr", "lqr"),
-    ("pole placement", "place", "place", "place"),
-    ("one candidate evaluation (gaintune: all metrics; peers: objective)", "evaluate_candidate", "objective_evaluation", "objective_evaluation"),
+    ("exact simulation, 10 s road step, y only (gaintune: selective path; peers: one row of the modal form)",
+     med.get("simulate_exact_road_step"), s.get("simulate_exact_output"), o.get("simulate_exact_output")),
+    ("exact simulation, every state and output (peers: modal form, all 5 states)",
+     med.get("simulate_exact_full_state"), s.get("simulate_exact_road_step"), o.get("simulate_exact_road_step")),
+    ("exact simulation, every state against lsim", med.get("simulate_exact_full_state"), s.get("simulate_exact_lsim"), o.get("simulate_exact_lsim")),
+    ("ODE solver, rtol 1e-10 (CVODE BDF, y only / Radau / lsode)", med.get("simulate_cvode_road_step"),
+     s.get("simulate_ode_road_step"), o.get("simulate_ode_road_step")),
+    ("LQR (5 states)", med.get("lqr"), s.get("lqr"), o.get("lqr")),
+    ("pole placement", med.get("place"), s.get("place"), o.get("place")),
+    ("one evaluation of the peers' objective J", pmed.get("evaluate_candidate"), s.get("objective_evaluation"), o.get("objective_evaluation")),
 ]
+nm = tn.get("nelder_mead_standard", {})
+rows.append(("2000-evaluation Nelder-Mead tuning run (gaintune GT_NELDERMEAD, the peers' simplex; Octave: fminsearch)",
+             nm.get("median_wall_time_s"), s.get("tune_nelder_mead_2000"), o.get("tune_nelder_mead_2000")))
 load = os.getloadavg()
 print("# gaintune against SciPy and GNU Octave, one run\n")
 print("Machine: %s, %d CPUs, load average at the end %.1f / %.1f / %.1f (1/5/15 min). "
-      "Medians of repetitions, wall time, one core (taskset -c 0), one BLAS thread.\n"
-      % (platform.processor() or platform.machine(), os.cpu_count(), *load))
+      "Medians of repetitions, wall time, one core (taskset -c %s), one BLAS thread.\n"
+      % (platform.processor() or platform.machine(), os.cpu_count(), *load, cpu))
 print("gaintune: Google Benchmark %s; SciPy %s (NumPy %s); Octave %s + control %s.\n"
-      % (g["context"].get("library_version", "?") if "library_version" in g["context"] else "1.7",
-         s["version"], s["numpy"], o["version"], o["control"]))
+      % (g["context"].get("library_version", "1.7"), s["version"], s["numpy"], o["version"], o["control"]))
 print("| kernel | gaintune | SciPy | Octave | SciPy / gaintune | Octave / gaintune |")
 print("|---|---:|---:|---:|---:|---:|")
-for label, gk, sk, ok in rows:
-    a, b, c = med.get(gk), s.get(sk), o.get(ok)
+for label, a, b, c in rows:
     print("| %s | %s | %s | %s | %s | %s |" % (label, fmt(a), fmt(b), fmt(c), ratio(b, a), ratio(c, a)))
-est = med.get("evaluate_candidate")
-if est is not None:
-    est *= 2000
-    print("| 2000-evaluation Nelder-Mead loop (gaintune: 2000 x evaluate_candidate, no tuner yet) | %s | %s | %s | %s | %s |"
-          % (fmt(est), fmt(s["tune_nelder_mead_2000"]), fmt(o["tune_nelder_mead_2000"]),
-             ratio(s["tune_nelder_mead_2000"], est), ratio(o["tune_nelder_mead_2000"], est)))
-print("\nOther gaintune kernels: " + ", ".join("%s %s" % (k, fmt(v)) for k, v in med.items()
-      if k not in {r[1] for r in rows}) + ".")
-print("\nNelder-Mead best objective (J = settling + 0.1 rebound, paper K gives %.4f): SciPy %.4f in %d evaluations, "
-      "Octave %.4f in %d evaluations."
-      % (s["checks"]["objective_paper_K"], s["tune_nelder_mead_2000_best"], s["tune_nelder_mead_2000_nfev"],
-         o["tune_nelder_mead_2000_best"], o["tune_nelder_mead_2000_nfev"]))
-print("\nTargets (issue 2 / 6): exact <= 20 us: %s (%s); CVODE <= 0.5 ms: %s (%s)."
-      % ("met" if med["simulate_exact_road_step"] <= 20e-6 else "MISSED by %.0fx" % (med["simulate_exact_road_step"] / 20e-6),
-         fmt(med["simulate_exact_road_step"]),
-         "met" if med["simulate_cvode_road_step"] <= 0.5e-3 else "MISSED by %.0fx" % (med["simulate_cvode_road_step"] / 0.5e-3),
-         fmt(med["simulate_cvode_road_step"])))
+print("\nTuning on the peers' objective (J = settling + 0.1 rebound of y, paper K gives %.4f; %s):\n"
+      % (s["checks"]["objective_paper_K"], "bench/peers/peer_objective.json"))
+print("| tuner | evaluations | best J | wall time (median of 5) | SciPy NM time / this |")
+print("|---|---:|---:|---:|---:|")
+for name in ("nelder_mead_standard", "nelder_mead", "crs2"):
+    e = tn.get(name)
+    if e:
+        print("| gaintune %s (%s) | %d | %.6f | %s | %s |" % (name, e["algorithm"], e["evaluations"], e["objective"],
+              fmt(e["median_wall_time_s"]), ratio(s["tune_nelder_mead_2000"], e["median_wall_time_s"])))
+print("| SciPy minimize(Nelder-Mead), same simplex | %d | %.6f | %s | 1.0x |"
+      % (s["tune_nelder_mead_2000_nfev"], s["tune_nelder_mead_2000_best"], fmt(s["tune_nelder_mead_2000"])))
+print("| Octave fminsearch, its own simplex | %d | %.6f | %s | %s |"
+      % (o["tune_nelder_mead_2000_nfev"], o["tune_nelder_mead_2000_best"], fmt(o["tune_nelder_mead_2000"]),
+         ratio(s["tune_nelder_mead_2000"], o["tune_nelder_mead_2000"])))
+shown = {"simulate_exact_road_step", "simulate_exact_full_state", "simulate_cvode_road_step", "lqr", "place"}
+print("\nOther gaintune kernels (problems/kubota-m110x.json): " + ", ".join("%s %s" % (k, fmt(v)) for k, v in med.items()
+      if k not in shown) + ".")
+ex, cv = med["simulate_exact_road_step"], med["simulate_cvode_road_step"]
+nmt = nm.get("median_wall_time_s")
+print("\nTargets (issue 6): exact road step <= 20 us (REFERENCE.md: SciPy 0.20 ms / 10): %s (%s); "
+      "CVODE <= 0.5 ms: %s (%s); 2000-evaluation tuning run >= 10x faster than SciPy's Nelder-Mead in this run "
+      "with an equal or better J: %s (%s, %s faster; J %.6f vs %.6f)."
+      % ("met" if ex <= 20e-6 else "MISSED by %.1fx" % (ex / 20e-6), fmt(ex),
+         "met" if cv <= 0.5e-3 else "MISSED by %.0fx" % (cv / 0.5e-3), fmt(cv),
+         "met" if nmt and s["tune_nelder_mead_2000"] / nmt >= 10 else "MISSED", fmt(nmt),
+         ratio(s["tune_nelder_mead_2000"], nmt), nm.get("objective", float("nan")), s["tune_nelder_mead_2000_best"]))
 print("\nCPU-time medians of gaintune (the wall-time ones above include waiting when the machine is busy): "
-      + ", ".join("%s %s" % (k, fmt(v)) for k, v in cpu.items()) + ".")
+      + ", ".join("%s %s" % (k, fmt(v)) for k, v in cpu_med.items()) + ".")
 PY

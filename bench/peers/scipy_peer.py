@@ -10,6 +10,7 @@ r = 0.25 constant. Grid t_k = k * 1 ms, k = 0..10000 (10 s).
 Kernels (each the idiomatic fast form a SciPy user would write):
   simulate_exact_road_step : closed-loop state and y on the grid by modal (eigenvector) propagation,
                              z(t) = z_ss + V exp(L t) V^-1 (z(0+) - z_ss), fully vectorised;
+  simulate_exact_output    : y alone by the same modal form (one row of V exp(L t) V^-1 z0);
   simulate_exact_lsim      : scipy.signal.lsim of the same loop (ZOH of a constant input is exact),
                              from the jumped initial state;
   simulate_ode_road_step   : scipy.integrate.solve_ivp(Radau, rtol 1e-10, atol 1e-14 * 0.25,
@@ -92,6 +93,15 @@ def simulate_modal(K):
     c = np.linalg.solve(V, (Z0 - z_ss).astype(complex))
     Z = (V * c) @ np.exp(np.outer(lam, T))
     return Z.real + z_ss[:, None], lam
+
+
+def simulate_modal_y(K):
+    """y alone on the grid (what an objective on y needs): row 2 of the modal form only."""
+    Acl = closed_loop(K)
+    lam, V = np.linalg.eig(Acl)
+    z_ss = np.linalg.solve(Acl, -EZ * STEP)
+    c = np.linalg.solve(V, (Z0 - z_ss).astype(complex))
+    return ((V[2] * c) @ np.exp(np.outer(lam, T))).real + z_ss[2]
 
 
 def simulate_lsim(K):
@@ -191,6 +201,7 @@ def main():
     Zl = simulate_lsim(K_PAPER)
     check = {
         "modal_vs_lsim_max_abs_y": float(np.max(np.abs(Zm[2] - Zl[2]))),
+        "modal_y_vs_modal_max_abs": float(np.max(np.abs(simulate_modal_y(K_PAPER) - Zm[2]))),
         "objective_paper_K": objective(np.log(K_PAPER)),
         "lqr_K": lqr().ravel().tolist(),
         "place_K": place().ravel().tolist(),
@@ -198,6 +209,7 @@ def main():
     res = {
         "tool": "scipy", "version": scipy.__version__, "numpy": np.__version__,
         "simulate_exact_road_step": median_time(lambda: simulate_modal(K_PAPER), reps),
+        "simulate_exact_output": median_time(lambda: simulate_modal_y(K_PAPER), reps),
         "simulate_exact_lsim": median_time(lambda: simulate_lsim(K_PAPER), reps),
         "lqr": median_time(lqr, reps),
         "place": median_time(place, reps),

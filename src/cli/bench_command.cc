@@ -217,12 +217,18 @@ void AddBenchCommand(CLI::App& app, std::vector<Command>& commands) {
         << "| exact simulation of the 10 s road step <= SciPy / 10 = 20 us | " << Seconds(exact) << " | "
         << verdict(exact, kScipyExact_s / 10) << " |\n"
         << "| CVODE simulation of the 10 s road step <= 0.5 ms | " << Seconds(cvode) << " | " << verdict(cvode, 0.5e-3) << " |\n"
-        << "| 2000 evaluations <= SciPy Nelder-Mead / 10 = 54 ms (estimate: 2000 x evaluate_candidate) | "
+        << "| 2000 evaluations of this problem's objective <= SciPy Nelder-Mead / 10 = 54 ms (2000 x evaluate_candidate) | "
         << Seconds(2000 * eval) << " | " << verdict(2000 * eval, kScipyNelderMead2000_s / 10) << " |\n"
-        << "\nWhy: every simulation computes and stores the full state, every output row and u on the 1 ms grid "
-           "(10 001 samples; 13 states with the Wk filter), about 4 million multiply-adds per 10 s scenario, and "
-           "CVODE at rtol 1e-10 (needed for the engines' 1e-6 agreement on every metric) takes about 5 700 steps. "
-           "A tuning fast path that propagates only the rows an objective reads is the next step.\n";
+        << "\nsimulate_exact_road_step is the selective path a tuner uses (the plant loop, the suspension deflection "
+           "only); simulate_exact_full_state and simulate_exact_all_rows above keep every state or every row. "
+           "evaluate_candidate is tune::Objective::Evaluate on this problem's requirements, with every scenario "
+           "they read (the peers' objective is a single 10 s road step: bench/peers/last_run.md compares real "
+           "2000-evaluation runs on it, same machine, same run).\n"
+        << "\nWhy a target is missed: the exact engine costs about one multiply-add per loop state and input-generator "
+           "state (7 on the paper loop) for each sampled row and sample, plus a new gain's matrix exponential and "
+           "stacked output rows; CVODE at rtol 1e-10 (the tolerance the engines' 1e-6 cross-check needs) takes "
+           "about 4 500 BDF steps of about 2 us each in SUNDIALS' dense solver and vector operations, and even at "
+           "rtol 1e-4 (500 steps) it stays above 1 ms.\n";
     }
     std::filesystem::create_directories(std::filesystem::path(out_dir) / "plots");
     io::WriteFileAtomic(out_dir + "/bench.json", j.dump(2) + "\n");

@@ -12,6 +12,7 @@
 #include "gaintune/io/problem_file.h"
 #include "gaintune/tune/ipopt_tuner.h"
 #include "gaintune/tune/objective.h"
+#include "test_util.h"
 
 namespace gaintune::tune {
 namespace {
@@ -29,18 +30,10 @@ using Json = nlohmann::json;
 constexpr double kKsGainTolerance = 1e-3;
 
 Json TrackingProblem() {
-  return Json::parse(R"({
-    "name": "tracking",
-    "plant": {"type": "state_space", "A": [[0, 1], [0, 0]], "B": [[0], [1]], "E": [[0], [0]],
-              "E1": [[-1], [0]], "C": [[1, 0]], "state_names": ["e", "v"], "output_names": ["e"],
-              "disturbance_names": ["r"]},
-    "simulation": {"horizon_s": 40, "output_step_s": 0.001},
-    "scenarios": [{"name": "step", "channel": "r", "input": {"type": "step", "amplitude": 1}}],
-    "requirements": {"objective": [{"metric": "rms", "scenario": "step", "output": "e"}],
-                     "constraints": [{"metric": "peak_control_N", "scenario": "step", "max": 1}]},
-    "designs": [{"name": "start", "K": [[0.5, 2.0]]},
-                {"name": "tuned", "method": "tune", "algorithm": "ipopt", "start": "start",
-                 "max_evaluations": 300, "bound_factor": 20}]})");
+  Json j = gaintune::testing::TrackingProblem();
+  j["designs"].push_back({{"name", "tuned"}, {"method", "tune"}, {"algorithm", "ipopt"}, {"start", "start"},
+                          {"max_evaluations", 300}, {"bound_factor", 20}});
+  return j;
 }
 
 TuneResult RunTuned(const Problem& p) {

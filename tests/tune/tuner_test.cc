@@ -9,29 +9,16 @@
 #include "gaintune/io/problem_file.h"
 #include "gaintune/tune/objective.h"
 #include "gaintune/tune/tuner.h"
+#include "test_util.h"
 
 namespace gaintune::tune {
 namespace {
 
 using Json = nlohmann::json;
 
-// Error coordinates of a double integrator tracking a unit step r: e = x - r, v = x'.
-//   e' = v - r' (E1 = -1: e jumps to -1 at the step), v' = u, u = -k1 e - k2 v.
-// The loop is e'' + k2 e' + k1 e = 0 with e(0+) = -1, e'(0+) = 0, so with wn^2 = k1 and
-// 2 zeta wn = k2:  ISE = int e^2 dt = (1 + 4 zeta^2) / (4 zeta wn).  The force at 0+ is
-// u(0+) = k1: a limit |u| <= 1 binds (wn = 1, k1 = 1), and the ISE is then least at zeta = 1/2,
-// i.e. k2 = 1. Minimising rms(e) = sqrt(ISE / T) has that optimum.
+// The tracking problem of tests/data/tracking_problem.json (optimum k1 = k2 = 1 with |u| <= 1).
 Json TrackingProblem(double force_limit, const std::string& algorithm, long evaluations) {
-  Json j = Json::parse(R"({
-    "name": "tracking",
-    "plant": {"type": "state_space", "A": [[0, 1], [0, 0]], "B": [[0], [1]], "E": [[0], [0]],
-              "E1": [[-1], [0]], "C": [[1, 0]], "state_names": ["e", "v"], "output_names": ["e"],
-              "disturbance_names": ["r"]},
-    "simulation": {"horizon_s": 40, "output_step_s": 0.001},
-    "scenarios": [{"name": "step", "channel": "r", "input": {"type": "step", "amplitude": 1}}],
-    "requirements": {"objective": [{"metric": "rms", "scenario": "step", "output": "e"}],
-                     "constraints": [{"metric": "peak_control_N", "scenario": "step", "max": 1}]},
-    "designs": [{"name": "start", "K": [[0.5, 2.0]]}]})");
+  Json j = gaintune::testing::TrackingProblem();
   j["requirements"]["constraints"][0]["max"] = force_limit;
   j["designs"].push_back({{"name", "tuned"}, {"method", "tune"}, {"algorithm", algorithm}, {"start", "start"},
                           {"max_evaluations", evaluations}, {"bound_factor", 20}, {"xtol_rel", 1e-8},
