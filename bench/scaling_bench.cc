@@ -109,8 +109,10 @@ int main(int argc, char** argv) {
   md << "## Against the number of states\n\n"
      << "Chain of n masses (100 kg, 1e4 N/m, 100 N s/m), one actuator per mass, no integral action, "
         "outputs = positions; K = LQR(Q = I, R = 1e-6 I); 0.25 m road step, 10 s, 1 ms grid.\n\n"
-     << "| masses | states | exact [us] | exact us/state^2 | CVODE [us] | CVODE steps | LQR [us] |\n"
-     << "|---:|---:|---:|---:|---:|---:|---:|\n";
+     << "exact: every state and output row; exact, 1 row: the selective path a tuner uses "
+        "(sim::OutputSelection, the first mass's position only).\n\n"
+     << "| masses | states | exact [us] | exact us/state^2 | exact, 1 row [us] | CVODE [us] | CVODE steps | LQR [us] |\n"
+     << "|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   std::ofstream dat_states(a.out + "/scaling_states.dat");
   dat_states << "# masses states exact_s cvode_s lqr_s cvode_steps\n";
   const road::Signal step = road::StepInput(kRoadStep_m, 0);
@@ -131,14 +133,19 @@ int main(int argc, char** argv) {
     double sink = 0;
     const auto te = bench::TimeKernel("exact", [&] { simulator.Simulate(L, step, ex, &tr); sink += tr.Y(0, 1); },
                                       a.repetitions, min_rep);
+    sim::OutputSelection one;
+    one.rows = {0};
+    sim::Trajectory tr1;
+    const auto t1 = bench::TimeKernel("exact_1", [&] { simulator.Simulate(L, step, ex, &tr1, &one); sink += tr1.Y(0, 1); },
+                                      a.repetitions, min_rep);
     const auto tc = bench::TimeKernel("cvode", [&] { cst = simulator.Simulate(L, step, cv, &tr); sink += tr.Y(0, 1); },
                                       a.repetitions, min_rep);
     const auto tl = bench::TimeKernel("lqr", [&] { sink += design::ContinuousLqr(P.A, P.B, Q, R, Nn).K(0, 0); },
                                       a.repetitions, min_rep);
     const int N = 2 * n;
     md << "| " << n << " | " << N << " | " << Us(te.median_s) << " | " << std::setprecision(3)
-       << te.median_s * 1e6 / (N * N) << " | " << Us(tc.median_s) << " | " << cst.steps << " | "
-       << Us(tl.median_s) << " |\n";
+       << te.median_s * 1e6 / (N * N) << " | " << Us(t1.median_s) << " | " << Us(tc.median_s) << " | "
+       << cst.steps << " | " << Us(tl.median_s) << " |\n";
     dat_states << n << " " << N << " " << te.median_s << " " << tc.median_s << " " << tl.median_s << " "
                << cst.steps << "\n";
     std::cerr << "states " << N << " done (" << sink << ")\n";
@@ -151,8 +158,9 @@ int main(int argc, char** argv) {
   md << "\n## Against the horizon\n\n"
      << "Paper loop as the Evaluator simulates it (" << kernels.loop().num_states()
      << " states with the Wk filter), road_step, 1 ms grid.\n\n"
-     << "| horizon [s] | samples | exact [us] | exact ns/sample | CVODE [us] | CVODE steps |\n"
-     << "|---:|---:|---:|---:|---:|---:|\n";
+     << "exact, 1 row: the selective path (the suspension deflection only).\n\n"
+     << "| horizon [s] | samples | exact [us] | exact ns/sample | exact, 1 row [us] | CVODE [us] | CVODE steps |\n"
+     << "|---:|---:|---:|---:|---:|---:|---:|\n";
   std::ofstream dat_h(a.out + "/scaling_horizon.dat");
   dat_h << "# horizon_s samples exact_s cvode_s cvode_steps\n";
   for (double T : {1.0, 10.0, 100.0}) {
@@ -166,11 +174,16 @@ int main(int argc, char** argv) {
     double sink = 0;
     const auto te = bench::TimeKernel("exact", [&] { simulator.Simulate(kernels.loop(), sc.input, ex, &tr); sink += tr.Y(0, 1); },
                                       a.repetitions, min_rep);
+    sim::OutputSelection one;
+    one.rows = {std::max(problem.roles.suspension_deflection, 0)};
+    sim::Trajectory tr1;
+    const auto t1 = bench::TimeKernel("exact_1", [&] { simulator.Simulate(kernels.loop(), sc.input, ex, &tr1, &one); sink += tr1.Y(0, 1); },
+                                      a.repetitions, min_rep);
     const auto tc = bench::TimeKernel("cvode", [&] { cst = simulator.Simulate(kernels.loop(), sc.input, cv, &tr); sink += tr.Y(0, 1); },
                                       a.repetitions, min_rep);
     const long samples = tr.num_samples();
     md << "| " << T << " | " << samples << " | " << Us(te.median_s) << " | " << std::setprecision(3)
-       << te.median_s * 1e9 / samples << " | " << Us(tc.median_s) << " | " << cst.steps << " |\n";
+       << te.median_s * 1e9 / samples << " | " << Us(t1.median_s) << " | " << Us(tc.median_s) << " | " << cst.steps << " |\n";
     dat_h << T << " " << samples << " " << te.median_s << " " << tc.median_s << " " << cst.steps << "\n";
     std::cerr << "horizon " << T << " done (" << sink << ")\n";
   }

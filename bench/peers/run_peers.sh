@@ -4,7 +4,8 @@
 # and ratios as markdown.
 #   bench/peers/run_peers.sh [BUILD_DIR] [REPETITIONS]
 # BUILD_DIR (default build-bench) must hold gaintune and gaintune_micro_bench
-# (cmake -DGAINTUNE_BUILD_BENCH=ON). GAINTUNE_BENCH_CPU picks the core (default 1).
+# (cmake -DGAINTUNE_BUILD_BENCH=ON). GAINTUNE_BENCH_CPU picks the core (default 1);
+# REPORT_ONLY=1 prints the report from the JSON files of the last run without running anything.
 # Writes bench/out/peers/{gaintune,gaintune_peer_objective,gaintune_tune,scipy,octave}.json.
 #
 # The tuning comparison: bench/peers/peer_objective.json is the peers' objective as a gaintune
@@ -25,6 +26,7 @@ if command -v taskset >/dev/null 2>&1; then pin="taskset -c $cpu"; fi
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
+if [ "${REPORT_ONLY:-0}" != 1 ]; then
 echo "running gaintune_micro_bench ($reps repetitions)..." >&2
 $pin "$build/gaintune_micro_bench" --benchmark_repetitions="$reps" \
   --benchmark_report_aggregates_only=true --benchmark_format=json >"$out/gaintune.json"
@@ -58,6 +60,7 @@ echo "running scipy_peer.py..." >&2
 $pin /usr/bin/python3 "$here/scipy_peer.py" "$reps" >"$out/scipy.json"
 echo "running octave_peer.m..." >&2
 $pin octave --no-gui --quiet "$here/octave_peer.m" "$reps" 2>/dev/null | grep '^{' >"$out/octave.json"
+fi
 
 /usr/bin/python3 - "$out" "$cpu" <<'PY'
 import json, os, platform, sys
@@ -123,14 +126,27 @@ shown = {"simulate_exact_road_step", "simulate_exact_full_state", "simulate_cvod
 print("\nOther gaintune kernels (problems/kubota-m110x.json): " + ", ".join("%s %s" % (k, fmt(v)) for k, v in med.items()
       if k not in shown) + ".")
 ex, cv = med["simulate_exact_road_step"], med["simulate_cvode_road_step"]
-nmt = nm.get("median_wall_time_s")
-print("\nTargets (issue 6): exact road step <= 20 us (REFERENCE.md: SciPy 0.20 ms / 10): %s (%s); "
-      "CVODE <= 0.5 ms: %s (%s); 2000-evaluation tuning run >= 10x faster than SciPy's Nelder-Mead in this run "
-      "with an equal or better J: %s (%s, %s faster; J %.6f vs %.6f)."
-      % ("met" if ex <= 20e-6 else "MISSED by %.1fx" % (ex / 20e-6), fmt(ex),
-         "met" if cv <= 0.5e-3 else "MISSED by %.0fx" % (cv / 0.5e-3), fmt(cv),
-         "met" if nmt and s["tune_nelder_mead_2000"] / nmt >= 10 else "MISSED", fmt(nmt),
-         ratio(s["tune_nelder_mead_2000"], nmt), nm.get("objective", float("nan")), s["tune_nelder_mead_2000_best"]))
+REF_SCIPY_EXACT, REF_SCIPY_NM = 0.20e-3, 0.54  # REFERENCE.md section 7
+print("\nTargets (issue 6):\n")
+print("- exact road step <= 20 us (REFERENCE.md: SciPy 0.20 ms / 10): %s (%s; %s faster than SciPy's y-only modal form in this run)."
+      % ("met" if ex <= 20e-6 else "MISSED by %.1fx" % (ex / 20e-6), fmt(ex), ratio(s.get("simulate_exact_output"), ex)))
+print("- CVODE <= 0.5 ms: %s (%s at rtol 1e-10)." % ("met" if cv <= 0.5e-3 else "MISSED by %.0fx" % (cv / 0.5e-3), fmt(cv)))
+J = s["tune_nelder_mead_2000_best"]
+for name in ("nelder_mead_standard", "crs2"):
+    e = tn.get(name)
+    if not e:
+        continue
+    t = e["median_wall_time_s"]
+    same_run = s["tune_nelder_mead_2000"] / t
+    vs_ref = REF_SCIPY_NM / t
+    better = e["objective"] <= J
+    print("- 2000-evaluation run >= 10x faster than SciPy's Nelder-Mead with an equal or better J, %s (%s): "
+          "%.0fx faster than SciPy in this run, %.1fx against REFERENCE.md's 0.54 s; J %.6f %s SciPy's %.6f (%+.1e relative): %s."
+          % (name, e["algorithm"], same_run, vs_ref, e["objective"], "<=" if better else ">", J,
+             (e["objective"] - J) / J,
+             "met" if better and same_run >= 10 and vs_ref >= 10 else
+             ("met in this run, not against REFERENCE.md's time" if better and same_run >= 10 else
+              ("faster but J worse" if same_run >= 10 else "MISSED"))))
 print("\nCPU-time medians of gaintune (the wall-time ones above include waiting when the machine is busy): "
       + ", ".join("%s %s" % (k, fmt(v)) for k, v in cpu_med.items()) + ".")
 PY
