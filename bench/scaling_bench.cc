@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
      << "| masses | states | exact [us] | exact us/state^2 | exact, 1 row [us] | CVODE [us] | CVODE steps | LQR [us] |\n"
      << "|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   std::ofstream dat_states(a.out + "/scaling_states.dat");
-  dat_states << "# masses states exact_s cvode_s lqr_s cvode_steps\n";
+  dat_states << "# masses states exact_s cvode_s lqr_s cvode_steps exact_1row_s\n";
   const road::Signal step = road::StepInput(kRoadStep_m, 0);
   for (int n : {2, 3, 4, 5, 6, 8, 10, 12, 15, 20}) {
     const plant::StateSpace P = Chain(n);
@@ -147,7 +147,7 @@ int main(int argc, char** argv) {
        << te.median_s * 1e6 / (N * N) << " | " << Us(t1.median_s) << " | " << Us(tc.median_s) << " | "
        << cst.steps << " | " << Us(tl.median_s) << " |\n";
     dat_states << n << " " << N << " " << te.median_s << " " << tc.median_s << " " << tl.median_s << " "
-               << cst.steps << "\n";
+               << cst.steps << " " << t1.median_s << "\n";
     std::cerr << "states " << N << " done (" << sink << ")\n";
   }
 
@@ -162,7 +162,7 @@ int main(int argc, char** argv) {
      << "| horizon [s] | samples | exact [us] | exact ns/sample | exact, 1 row [us] | CVODE [us] | CVODE steps |\n"
      << "|---:|---:|---:|---:|---:|---:|---:|\n";
   std::ofstream dat_h(a.out + "/scaling_horizon.dat");
-  dat_h << "# horizon_s samples exact_s cvode_s cvode_steps\n";
+  dat_h << "# horizon_s samples exact_s cvode_s cvode_steps exact_1row_s\n";
   for (double T : {1.0, 10.0, 100.0}) {
     sim::Simulator simulator;
     sim::Trajectory tr;
@@ -184,7 +184,8 @@ int main(int argc, char** argv) {
     const long samples = tr.num_samples();
     md << "| " << T << " | " << samples << " | " << Us(te.median_s) << " | " << std::setprecision(3)
        << te.median_s * 1e9 / samples << " | " << Us(t1.median_s) << " | " << Us(tc.median_s) << " | " << cst.steps << " |\n";
-    dat_h << T << " " << samples << " " << te.median_s << " " << tc.median_s << " " << cst.steps << "\n";
+    dat_h << T << " " << samples << " " << te.median_s << " " << tc.median_s << " " << cst.steps << " "
+          << t1.median_s << "\n";
     std::cerr << "horizon " << T << " done (" << sink << ")\n";
   }
 

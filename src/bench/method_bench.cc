@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "gaintune/core/designs.h"
+#include "gaintune/core/evaluation.h"
 #include "gaintune/tune/ipopt_tuner.h"
 #include "gaintune/tune/objective.h"
 
@@ -26,6 +27,41 @@ double TermValue(const tune::Objective& obj, const tune::CandidateValue& v, cons
   for (size_t i = 0; i < cl.size(); ++i)
     if (cl[i].rfind(metric, 0) == 0) return v.constraint_values[i];
   return NAN;
+}
+
+// The answer's step metrics, evaluated in full (whether or not the requirements read them): the
+// output and scenario of the first objective term that names both; comfort from the first ISO
+// 8608 scenario's Lyapunov a_w, else the simulated a_w of that scenario.
+void AnswerMetrics(const Problem& pr, const Eigen::MatrixXd& K, MethodRun* run) {
+  const MetricRef* ref = nullptr;
+  for (const auto& t : pr.requirements.objective)
+    if (!t.ref.scenario.empty() && !t.ref.output.empty()) { ref = &t.ref; break; }
+  Evaluator ev(pr);
+  EvaluationOptions o;
+  o.cross_check = false;
+  o.stationary = false;
+  if (ref) {
+    const Scenario* sc = pr.FindScenario(ref->scenario);
+    ScenarioResult r;
+    ev.EvaluateScenario(K, *sc, o, &r);
+    if (r.status.ok) {
+      const auto& m = r.outputs[pr.plant.OutputIndex(ref->output)];
+      if (auto t = m.settling_peak_relative.time()) run->settling_time_s = *t;
+      if (m.overshoot_percent) run->overshoot_percent = *m.overshoot_percent;
+      if (m.final_value) run->rebound_percent = m.rebound_percent;
+      if (r.comfort) run->comfort_aw = r.comfort->aw_rms;
+    }
+  }
+  for (const auto& sc : pr.scenarios)
+    if (sc.random_road && sc.channel.kind == sim::ChannelKind::kDisturbance && !pr.plant.is_discrete()) {
+      try {
+        const auto st = ev.Stationary(K, sc);
+        if (st.weighted_rms) run->comfort_aw = *st.weighted_rms;
+      } catch (const std::exception&) {
+        // unstable or not applicable: keep the simulated value
+      }
+      break;
+    }
 }
 
 }  // namespace
@@ -90,6 +126,7 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
       run.rebound_percent = TermValue(fresh, run.result.value, "rebound_percent");
       run.comfort_aw = TermValue(fresh, run.result.value, "stationary_comfort_aw");
       if (!std::isfinite(run.comfort_aw)) run.comfort_aw = TermValue(fresh, run.result.value, "comfort_aw");
+      if (run.result.value.stable) AnswerMetrics(pr, run.result.K, &run);
       out.runs.push_back(std::move(run));
     }
   }
@@ -109,7 +146,7 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
     MethodSummary s;
     s.method = m;
     s.stochastic = IsStochastic(m);
-    std::vector<double> obj, evals, wall, settle, rebound, comfort;
+    std::vector<double> obj, evals, wall, settle, overshoot, rebound, comfort;
     std::vector<std::pair<double, int>> ranked;
     for (size_t i = 0; i < out.runs.size(); ++i) {
       const auto& r = out.runs[i];
@@ -123,6 +160,7 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
       ranked.emplace_back(r.result.value.objective, static_cast<int>(i));
       settle.push_back(r.settling_time_s);
       rebound.push_back(r.rebound_percent);
+      overshoot.push_back(r.overshoot_percent);
       comfort.push_back(r.comfort_aw);
     }
     s.median_objective = Median(obj);
@@ -139,6 +177,7 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
     s.median_wall_time_s = Median(wall);
     s.median_settling_time_s = Median(settle);
     s.median_rebound_percent = Median(rebound);
+    s.median_overshoot_percent = Median(overshoot);
     s.median_comfort_aw = Median(comfort);
     out.summary.push_back(s);
   }

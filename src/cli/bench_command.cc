@@ -131,6 +131,7 @@ void AddBenchCommand(CLI::App& app, std::vector<Command>& commands) {
                         {"evaluations_to_1_percent", run.evaluations_to_1_percent ? OJson(*run.evaluations_to_1_percent) : OJson(nullptr)},
                         {"wall_time_s", Num(run.result.wall_time_s)},
                         {"settling_time_s", Num(run.settling_time_s)},
+                        {"overshoot_percent", Num(run.overshoot_percent)},
                         {"rebound_percent", Num(run.rebound_percent)},
                         {"comfort_aw", Num(run.comfort_aw)},
                         {"K", K},
@@ -146,6 +147,7 @@ void AddBenchCommand(CLI::App& app, std::vector<Command>& commands) {
                          {"median_evaluations_to_1_percent", s.median_evaluations_to_1_percent ? Num(*s.median_evaluations_to_1_percent) : OJson(nullptr)},
                          {"median_wall_time_s", Num(s.median_wall_time_s)},
                          {"median_settling_time_s", Num(s.median_settling_time_s)},
+                         {"median_overshoot_percent", Num(s.median_overshoot_percent)},
                          {"median_rebound_percent", Num(s.median_rebound_percent)},
                          {"median_comfort_aw", Num(s.median_comfort_aw)},
                          {"runs_detail", runs}});
@@ -176,12 +178,12 @@ void AddBenchCommand(CLI::App& app, std::vector<Command>& commands) {
     m << "; constraints: ";
     for (size_t i = 0; i < r.constraint_labels.size(); ++i) m << (i ? ", " : "") << r.constraint_labels[i];
     m << ". Best feasible objective of any run: " << Cell(r.best_objective, 6) << ".\n\n"
-      << "| method | runs (feasible) | objective median [min, max] | settling s | rebound % | comfort a_w | evals to 1 % of best | wall time |\n"
-      << "|---|---|---|---|---|---|---|---|\n";
+      << "| method | runs (feasible) | objective median [min, max] | settling s | overshoot % | rebound % | comfort a_w | evals to 1 % of best | wall time |\n"
+      << "|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& s : r.summary)
       m << "| " << s.method << " | " << s.runs << " (" << s.feasible_runs << ") | " << Cell(s.median_objective)
         << " [" << Cell(s.min_objective) << ", " << Cell(s.max_objective) << "] | " << Cell(s.median_settling_time_s)
-        << " | " << Cell(s.median_rebound_percent, 3) << " | " << Cell(s.median_comfort_aw) << " | "
+        << " | " << Cell(s.median_overshoot_percent, 3) << " | " << Cell(s.median_rebound_percent, 3) << " | " << Cell(s.median_comfort_aw) << " | "
         << (s.median_evaluations_to_1_percent ? Cell(*s.median_evaluations_to_1_percent, 6) : std::string("never")) << " | "
         << Seconds(s.median_wall_time_s) << " |\n";
     m << "\nReference rows (closed-form designs, not tuned):\n\n| design | method | objective | feasible |\n|---|---|---|---|\n";

@@ -28,7 +28,10 @@ struct MethodRun {
   std::uint64_t seed = 0;
   tune::TuneResult result;
   std::optional<long> evaluations_to_1_percent;  // of the best objective found by any run
-  double settling_time_s = NAN, rebound_percent = NAN, comfort_aw = NAN;  // of the answer
+  // Of the answer, evaluated in full: the 2 % peak-relative settling time, overshoot (NaN when the
+  // final value is 0) and rebound of the first objective term's output on its scenario; a_w
+  // (Lyapunov on the first ISO 8608 road, else simulated on that scenario).
+  double settling_time_s = NAN, overshoot_percent = NAN, rebound_percent = NAN, comfort_aw = NAN;
 };
 
 struct MethodSummary {
@@ -38,7 +41,8 @@ struct MethodSummary {
   double median_objective = NAN, min_objective = NAN, max_objective = NAN;  // feasible runs
   std::optional<double> median_evaluations_to_1_percent;
   double median_wall_time_s = 0;
-  double median_settling_time_s = NAN, median_rebound_percent = NAN, median_comfort_aw = NAN;
+  double median_settling_time_s = NAN, median_overshoot_percent = NAN, median_rebound_percent = NAN,
+         median_comfort_aw = NAN;
   int median_run = -1;  // index into runs of the run with the median objective (for plots)
 };
 
