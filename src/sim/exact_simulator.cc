@@ -249,6 +249,26 @@ int FullSteps(const Eigen::VectorXd& t, int k, double dt, double eps, double brk
   return std::max(0, j - k);
 }
 
+// From t to the next grid time t_next across the breakpoints between them: partial(t, h) steps
+// the state over [t, t + h] on the current piece (*piece), which advances past each breakpoint.
+template <typename Partial>
+void StepAcrossBreakpoints(const std::vector<road::SignalPiece>& pieces, int* piece, double t, double t_next,
+                           double eps, Partial&& partial) {
+  const int P = static_cast<int>(pieces.size());
+  while (true) {
+    const double brk = *piece + 1 < P ? pieces[*piece + 1].start_s : INFINITY;
+    if (brk <= t + eps) { ++*piece; continue; }
+    if (brk < t_next - eps) {
+      partial(t, brk - t);
+      t = brk;
+      ++*piece;
+      continue;
+    }
+    partial(t, t_next - t);
+    return;
+  }
+}
+
 // The piece that holds t (the last one starting at or before t), from a hint at or before it:
 // the convention of FillInput and Signal::Value.
 int PieceHolding(const std::vector<road::SignalPiece>& pieces, double t, int hint) {
@@ -396,7 +416,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
 
   int k = 0;
   while (k + 1 < K) {
-    double t = traj->t(k);
+    const double t = traj->t(k);
     const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
     if (brk0 <= t + eps) { ++piece; continue; }
     // Full grid steps [t_j, t_j+1] that end before the next breakpoint (to within eps).
@@ -410,18 +430,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
     // The step k -> k+1 is partial (last step to the horizon) or crosses breakpoints.
     xi = traj->xi.col(k);
     const double t_next = traj->t(k + 1);
-    while (true) {
-      const double brk = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
-      if (brk <= t + eps) { ++piece; continue; }
-      if (brk < t_next - eps) {
-        partial(t, brk - t);
-        t = brk;
-        ++piece;
-        continue;
-      }
-      partial(t, t_next - t);
-      break;
-    }
+    StepAcrossBreakpoints(pieces, &piece, t, t_next, eps, partial);
     traj->xi.col(k + 1) = xi;
     ++k;
     if (!xi.allFinite()) break;
@@ -598,7 +607,7 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
   sample(0);
   int k = 0;
   while (k + 1 < K && finite) {
-    double t = traj->t(k);
+    const double t = traj->t(k);
     const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
     if (brk0 <= t + eps) { ++piece; continue; }
     const int L = FullSteps(traj->t, k, dt, eps, brk0);
@@ -610,18 +619,7 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
       continue;
     }
     const double t_next = traj->t(k + 1);
-    while (true) {
-      const double brk = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
-      if (brk <= t + eps) { ++piece; continue; }
-      if (brk < t_next - eps) {
-        partial(t, brk - t);
-        t = brk;
-        ++piece;
-        continue;
-      }
-      partial(t, t_next - t);
-      break;
-    }
+    StepAcrossBreakpoints(pieces, &piece, t, t_next, eps, partial);
     ++k;
     finite = xi.allFinite();
     sample(k);
