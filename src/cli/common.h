@@ -35,6 +35,11 @@ Problem LoadOrThrow(const std::string& path);
 // The designs named on the command line (all when empty); an unknown name is BadInput.
 std::vector<const DesignSpec*> SelectDesigns(const Problem& problem, const std::vector<std::string>& names);
 
+// ComputeDesign, with a refused design (std::invalid_argument) turned into BadInput naming the
+// file, the design's JSON path (and its field: R, Q, N, poles, when the message is about one) and
+// the rule, e.g. "p.json/designs/1/R: design lqr: ContinuousLqr: R is not positive definite ...".
+DesignOutcome ComputeDesignOrThrow(const Problem& problem, const DesignSpec& design, const std::string& file);
+
 // Computes the closed-form designs (given, lqr, place) among `designs` and evaluates them;
 // a design that cannot be computed (bad weights, unstabilisable, ...) is BadInput.
 std::vector<DesignResult> ComputeAndEvaluate(const Problem& problem,

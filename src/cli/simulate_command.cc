@@ -16,11 +16,7 @@ void AddValidateCommand(CLI::App& app, std::vector<Command>& commands) {
     const auto pr = LoadOrThrow(*path);
     for (const auto& d : pr.designs) {
       if (d.method == "tune") continue;
-      try {
-        ComputeDesign(pr, d);
-      } catch (const std::invalid_argument& e) {
-        throw BadInput(*path + ": " + e.what());
-      }
+      ComputeDesignOrThrow(pr, d, *path);
     }
     std::cout << *path << ": valid. Plant " << pr.plant_type << " (" << pr.plant.num_states() << " states, "
               << pr.plant.num_inputs() << " inputs, " << pr.plant.num_disturbances() << " disturbances, "

@@ -80,11 +80,7 @@ void AddTuneCommand(CLI::App& app, std::vector<Command>& commands) {
     std::map<std::string, DesignOutcome> closed;
     for (const auto& d : pr.designs) {
       if (d.method == "tune") continue;
-      try {
-        closed[d.name] = ComputeDesign(pr, d);
-      } catch (const std::invalid_argument& e) {
-        throw BadInput(a->problem + ": " + e.what());
-      }
+      closed[d.name] = ComputeDesignOrThrow(pr, d, a->problem);
     }
     std::unique_ptr<tune::Objective> objective;
     if (!pr.requirements.objective.empty()) {
