@@ -148,12 +148,13 @@ void CheckStabilisable(const JsonNode& where, const Problem& pr) {
   const int ni = pr.controller.num_integrators();
   Eigen::MatrixXd A0, B0;
   sim::AugmentedPlant(s, pr.controller, &A0, &B0);
-  const auto modes = plant::UncontrollableModes(A0, B0);
+  auto unstable = [&s](std::complex<double> z) {
+    return s.is_discrete() ? std::abs(z) >= 1 - 1e-12 : z.real() >= -1e-12 * std::max(1.0, std::abs(z));
+  };
+  const auto modes = plant::UncontrollableModes(A0, B0, 1e-9, unstable);
   std::ostringstream bad;
   int count = 0;
   for (const auto& z : modes) {
-    const bool unstable = s.is_discrete() ? std::abs(z) >= 1 - 1e-12 : z.real() >= -1e-12 * std::max(1.0, std::abs(z));
-    if (!unstable) continue;
     bad << (count++ ? ", " : "") << z.real() << (z.imag() >= 0 ? "+" : "") << z.imag() << "i";
   }
   if (count)

@@ -107,7 +107,8 @@ void StateSpace::Complete() {
 
 std::vector<std::complex<double>> UncontrollableModes(const Eigen::MatrixXd& A,
                                                       const Eigen::MatrixXd& B,
-                                                      double relative_tolerance) {
+                                                      double relative_tolerance,
+                                                      const std::function<bool(std::complex<double>)>& in_region) {
   // PBH: lambda is uncontrollable when [A - lambda I, B] loses rank. A diagonal similarity
   // (Eigen has no balancing routine; scale rows/cols by powers of two) keeps SI-scaled plants
   // from looking rank deficient; the rank decision uses singular values relative to the largest.
@@ -134,11 +135,14 @@ std::vector<std::complex<double>> UncontrollableModes(const Eigen::MatrixXd& A,
     if (!changed) break;
   }
   const Eigen::MatrixXd Bs = scale.cwiseInverse().asDiagonal() * B;
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(As);
+  Eigen::EigenSolver<Eigen::MatrixXd> eig(As, false);
   std::vector<std::complex<double>> modes;
   const double norm = std::max(As.norm(), Bs.norm());
   for (Eigen::Index k = 0; k < n; ++k) {
     const std::complex<double> lambda = eig.eigenvalues()(k);
+    // One SVD of an n x (n + m) matrix per tested mode: testing only the region asked for (the
+    // unstable modes, for stabilisability) keeps a large stable plant cheap.
+    if (in_region && !in_region(lambda)) continue;
     Eigen::MatrixXcd M(n, n + B.cols());
     M.leftCols(n) = As.cast<std::complex<double>>();
     M.leftCols(n).diagonal().array() -= lambda;

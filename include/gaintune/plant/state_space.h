@@ -7,6 +7,7 @@
 #pragma once
 
 #include <complex>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -59,9 +60,11 @@ struct SuspensionRoles {
 };
 
 // Eigenvalues of A that fail the PBH test rank [A - lambda I, B] = n (controllability), with a
-// relative rank tolerance. Used for controllability and (restricted to Re >= 0) stabilisability.
+// relative rank tolerance. Only eigenvalues for which in_region is true are tested (empty: all),
+// e.g. the unstable ones for stabilisability.
 std::vector<std::complex<double>> UncontrollableModes(const Eigen::MatrixXd& A,
                                                       const Eigen::MatrixXd& B,
-                                                      double relative_tolerance = 1e-9);
+                                                      double relative_tolerance = 1e-9,
+                                                      const std::function<bool(std::complex<double>)>& in_region = {});
 
 }  // namespace gaintune::plant
