@@ -12,6 +12,7 @@
 
 #include "gaintune/core/problem.h"
 #include "gaintune/io/problem_file.h"
+#include "gaintune/plant/state_space.h"
 
 namespace gaintune::testing {
 
@@ -29,6 +30,22 @@ inline nlohmann::json ReadJson(const std::string& relative) { return ReadJsonFil
 
 inline Problem LoadProblem(const std::string& relative) {
   return io::LoadProblemFile(SourcePath(relative));
+}
+
+// x'' + 2 zeta wn x' + wn^2 x = wn^2 s: a plant whose "road" s is a force, output x (K = 0 makes
+// it the textbook second-order step response).
+inline plant::StateSpace SecondOrderPlant(double zeta, double wn) {
+  plant::StateSpace p;
+  p.A.resize(2, 2);
+  p.A << 0, 1, -wn * wn, -2 * zeta * wn;
+  p.B.resize(2, 1);
+  p.B << 0, 1;
+  p.E.resize(2, 1);
+  p.E << 0, wn * wn;
+  p.C.resize(1, 2);
+  p.C << 1, 0;
+  p.Complete();
+  return p;
 }
 
 // The double-integrator tracking problem whose tuning optimum is known in closed form

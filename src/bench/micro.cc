@@ -128,35 +128,18 @@ MicroKernels::MicroKernels(const Problem& problem, const MicroOptions& options)
   acceleration_row_ = acc;
 }
 
-void MicroKernels::SimulateExact() {
-  last_status_ = simulator_.exact().Simulate(loop_plant_, scenario_->input, exact_opts_, &traj_, &deflection_);
+void MicroKernels::Run(bool cvode, const sim::LoopModel& L, const sim::OutputSelection* selection) {
+  last_status_ = cvode ? simulator_.cvode().Simulate(L, scenario_->input, cvode_opts_, &traj_, selection)
+                       : simulator_.exact().Simulate(L, scenario_->input, exact_opts_, &traj_, selection);
   checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
 }
-void MicroKernels::SimulateExactFullState() {
-  last_status_ = simulator_.exact().Simulate(loop_plant_, scenario_->input, exact_opts_, &traj_);
-  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
-}
-void MicroKernels::SimulateExactAllRows() {
-  last_status_ = simulator_.exact().Simulate(loop_, scenario_->input, exact_opts_, &traj_);
-  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
-}
-void MicroKernels::SimulateCvode() {
-  last_status_ = simulator_.cvode().Simulate(loop_plant_, scenario_->input, cvode_opts_, &traj_, &deflection_);
-  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
-}
-void MicroKernels::SimulateCvodeAllRows() {
-  last_status_ = simulator_.cvode().Simulate(loop_, scenario_->input, cvode_opts_, &traj_);
-  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
-}
-void MicroKernels::SimulateCvodeSaturated() {
-  last_status_ = simulator_.cvode().Simulate(loop_saturated_, scenario_->input, cvode_opts_, &traj_);
-  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
-}
-void MicroKernels::SimulateExactNewGain() {
-  const auto& L = loop_alt_[calls_++ & 1];
-  last_status_ = simulator_.exact().Simulate(L, scenario_->input, exact_opts_, &traj_, &deflection_);
-  checksum_ += last_status_.ok ? traj_.Y(0, traj_.num_samples() - 1) : 1;
-}
+void MicroKernels::SimulateExact() { Run(false, loop_plant_, &deflection_); }
+void MicroKernels::SimulateExactFullState() { Run(false, loop_plant_, nullptr); }
+void MicroKernels::SimulateExactAllRows() { Run(false, loop_, nullptr); }
+void MicroKernels::SimulateCvode() { Run(true, loop_plant_, &deflection_); }
+void MicroKernels::SimulateCvodeAllRows() { Run(true, loop_, nullptr); }
+void MicroKernels::SimulateCvodeSaturated() { Run(true, loop_saturated_, nullptr); }
+void MicroKernels::SimulateExactNewGain() { Run(false, loop_alt_[calls_++ & 1], &deflection_); }
 void MicroKernels::EvaluateCandidate() {
   if (!objective_) return EvaluateScenarioAllMetrics();
   const tune::CandidateValue v = objective_->Evaluate((calls_++ & 1) ? K_alt_ : K_);

@@ -207,6 +207,9 @@ struct ExactSimulator::Cache {
   }
 
   // xi rows of e^{G j h}, 1 <= j < kRowBlock, from the binary powers (kept per entry).
+  // xi over [t, t + h] inside piece p (a step that ends off the grid): one exponential.
+  void PartialStep(const road::SignalPiece& p, double t, double h, Eigen::VectorXd* xi);
+
   static const Eigen::MatrixXd& Tail(RowEntry* e, int j, int N) {
     for (const auto& t : e->tails)
       if (t.first == j) return t.second;
@@ -315,7 +318,21 @@ void Augment(const road::SignalPiece& p, double t, bool sinusoid, const Eigen::R
   }
 }
 
+// The signal of an input without pieces: zero from t = 0.
+const std::vector<road::SignalPiece>& PiecesOrZero(const road::Signal& input) {
+  static const std::vector<road::SignalPiece> zero(1);
+  return input.pieces().empty() ? zero : input.pieces();
+}
+
 }  // namespace
+
+void ExactSimulator::Cache::PartialStep(const road::SignalPiece& p, double t, double h, Eigen::VectorXd* xi) {
+  const bool sinusoid = p.amplitude != 0;
+  Compute(h, sinusoid, p.omega, false, &scratch);
+  Augment(p, t, sinusoid, *xi, &w);
+  next.noalias() = scratch.T * w;
+  xi->swap(next);
+}
 
 SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Signal& input,
                                           const SimulationOptions& options, Trajectory* traj,
@@ -359,8 +376,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
   const int K = traj->num_samples();
   traj->xi.resize(N, K);
   traj->xi.col(0).setZero();
-  const std::vector<road::SignalPiece> zero_signal(1);
-  const auto& pieces = input.pieces().empty() ? zero_signal : input.pieces();
+  const auto& pieces = PiecesOrZero(input);
   const int P = static_cast<int>(pieces.size());
   const double dt = options.output_step_s;
   const double eps = 1e-9 * dt;  // a breakpoint this close to a grid point is on it
@@ -369,12 +385,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
 
   // One partial step of length h from t (breakpoints off the grid).
   auto partial = [&](double t, double h) {
-    const road::SignalPiece& p = pieces[piece];
-    const bool sinusoid = p.amplitude != 0;
-    c.Compute(h, sinusoid, p.omega, false, &c.scratch);
-    Augment(p, t, sinusoid, xi, &c.w);
-    c.next.noalias() = c.scratch.T * c.w;
-    xi.swap(c.next);
+    c.PartialStep(pieces[piece], t, h, &xi);
     ++st.steps;
   };
 
@@ -486,8 +497,7 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
   traj->xi.resize(0, 0);
   traj->Y.resize(ry, K);
   traj->U.resize(ru, K);
-  const std::vector<road::SignalPiece> zero_signal(1);
-  const auto& pieces = input.pieces().empty() ? zero_signal : input.pieces();
+  const auto& pieces = PiecesOrZero(input);
   const int P = static_cast<int>(pieces.size());
   const double dt = options.output_step_s;
   const double eps = 1e-9 * dt;
@@ -519,12 +529,7 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
   };
 
   auto partial = [&](double t, double h) {
-    const road::SignalPiece& p = pieces[piece];
-    const bool sinusoid = p.amplitude != 0;
-    c.Compute(h, sinusoid, p.omega, false, &c.scratch);
-    Augment(p, t, sinusoid, xi, &c.w);
-    c.next.noalias() = c.scratch.T * c.w;
-    xi.swap(c.next);
+    c.PartialStep(pieces[piece], t, h, &xi);
     ++st.steps;
   };
 

@@ -90,10 +90,19 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
   const bool all = selection == nullptr;
   const bool control = all || selection->control || model.saturates();
   traj->rows = all ? std::vector<int>{} : selection->rows;
-  const Eigen::MatrixXd C0 = all ? model.C0 : SelectRows(model.C0, selection->rows);
-  const Eigen::MatrixXd Du = all ? model.Du : SelectRows(model.Du, selection->rows);
-  const Eigen::VectorXd d0 = all ? model.d0 : SelectEntries(model.d0, selection->rows);
-  const Eigen::VectorXd d1 = all ? model.d1 : SelectEntries(model.d1, selection->rows);
+  // The selected rows (copies only when selecting; the full path uses the model's own).
+  Eigen::MatrixXd C0s, Dus;
+  Eigen::VectorXd d0s, d1s;
+  if (!all) {
+    C0s = SelectRows(model.C0, selection->rows);
+    Dus = SelectRows(model.Du, selection->rows);
+    d0s = SelectEntries(model.d0, selection->rows);
+    d1s = SelectEntries(model.d1, selection->rows);
+  }
+  const Eigen::MatrixXd& C0 = all ? model.C0 : C0s;
+  const Eigen::MatrixXd& Du = all ? model.Du : Dus;
+  const Eigen::VectorXd& d0 = all ? model.d0 : d0s;
+  const Eigen::VectorXd& d1 = all ? model.d1 : d1s;
   if (control) {
     traj->U.resize(m, K);
     traj->U.noalias() = model.Cu * traj->xi;

@@ -133,14 +133,13 @@ std::string StandardNelderMead(Run& run, std::vector<double> x0, const std::vect
   }
   if (used() < static_cast<long>(n) + 1) return "max_evaluations reached";
   std::vector<size_t> order(n + 1);
-  std::vector<double> xbar(n), xr(n), xe(n), xc(n);
+  std::vector<double> xbar(n), xr(n), xe(n), xc(n), f2(n + 1);
+  std::vector<std::vector<double>> s2(n + 1);  // reordering buffers: the vertices move, none is copied
   while (true) {
     for (size_t i = 0; i <= n; ++i) order[i] = i;
     std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return fs[a] < fs[b]; });
-    std::vector<std::vector<double>> s2(n + 1);
-    std::vector<double> f2(n + 1);
     for (size_t i = 0; i <= n; ++i) {
-      s2[i] = sim[order[i]];
+      s2[i].swap(sim[order[i]]);
       f2[i] = fs[order[i]];
     }
     sim.swap(s2);

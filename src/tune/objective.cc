@@ -41,11 +41,7 @@ double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& 
 Objective::Objective(const Problem& problem) : problem_(problem), evaluator_(problem) {
   const auto& rq = problem_.requirements;
   if (rq.objective.empty()) throw std::invalid_argument("Objective: the problem's requirements have no objective terms");
-  for (const auto& sc : problem_.scenarios) {
-    options_.push_back(OptionsFor(sc));
-    options_.back().known_stable = true;  // Evaluate simulates stable candidates only
-    options_unchecked_.push_back(OptionsFor(sc));
-  }
+  for (const auto& sc : problem_.scenarios) options_.push_back(OptionsFor(sc));
   std::vector<bool> need(problem_.scenarios.size(), false);
   auto mark = [&](const MetricRef& r) {
     if (r.scenario.empty() || r.metric == "stationary_comfort_aw") return;
@@ -107,7 +103,9 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
   }
   ScenarioResult& r = results_[si];
   if (!simulated_[si]) {
-    evaluator_.EvaluateScenario(K, sc, poles.stable ? options_[si] : options_unchecked_[si], &r);
+    // A loop whose poles were checked needs no second eigen-solve for its steady state.
+    options_[si].known_stable = poles.stable;
+    evaluator_.EvaluateScenario(K, sc, options_[si], &r);
     simulated_[si] = true;
     ++simulations_;
     ++v->simulations;
@@ -186,6 +184,7 @@ void Objective::SimulateInParallel(const Eigen::MatrixXd& K, CandidateValue* v) 
     for (size_t i = 0; i < problem_.scenarios.size(); ++i)
       parallel_evaluators_.push_back(std::make_unique<Evaluator>(problem_));
   std::vector<std::thread> threads;
+  for (int si : needed_) options_[si].known_stable = true;  // Evaluate calls this for stable loops only
   for (int si : needed_)
     threads.emplace_back([this, &K, si]() {
       parallel_evaluators_[si]->EvaluateScenario(K, problem_.scenarios[si], options_[si],

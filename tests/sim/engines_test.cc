@@ -7,31 +7,17 @@
 #include "gaintune/road/profiles.h"
 #include "gaintune/sim/closed_loop.h"
 #include "gaintune/sim/simulator.h"
+#include "test_util.h"
 
 namespace gaintune {
 namespace {
-
-// x'' + 2 zeta wn x' + wn^2 x = wn^2 u: a plant whose "road" is a force, K = 0.
-plant::StateSpace SecondOrder(double zeta, double wn) {
-  plant::StateSpace s;
-  s.A.resize(2, 2);
-  s.A << 0, 1, -wn * wn, -2 * zeta * wn;
-  s.B.resize(2, 1);
-  s.B << 0, 1;
-  s.E.resize(2, 1);
-  s.E << 0, wn * wn;
-  s.C.resize(1, 2);
-  s.C << 1, 0;
-  s.Complete();
-  return s;
-}
 
 class SecondOrderTest : public ::testing::TestWithParam<std::tuple<double, sim::Engine>> {};
 
 TEST_P(SecondOrderTest, OvershootMatchesClosedForm) {
   const auto [zeta, engine] = GetParam();
   const double wn = 2 * M_PI;
-  const auto plant = SecondOrder(zeta, wn);
+  const auto plant = testing::SecondOrderPlant(zeta, wn);
   sim::ControllerStructure cs;
   const auto L = sim::BuildLoop(plant, cs, Eigen::MatrixXd::Zero(1, 2), {sim::ChannelKind::kDisturbance, 0});
   sim::SimulationOptions o;

@@ -18,16 +18,7 @@ namespace {
 TEST(SelectiveExact, SecondOrderOvershootMatchesClosedForm) {
   // x'' + 2 zeta wn x' + wn^2 x = wn^2 s: overshoot 100 exp(-zeta pi / sqrt(1 - zeta^2)).
   const double zeta = 0.3, wn = 2 * M_PI;
-  plant::StateSpace p;
-  p.A.resize(2, 2);
-  p.A << 0, 1, -wn * wn, -2 * zeta * wn;
-  p.B.resize(2, 1);
-  p.B << 0, 1;
-  p.E.resize(2, 1);
-  p.E << 0, wn * wn;
-  p.C.resize(1, 2);
-  p.C << 1, 0;
-  p.Complete();
+  const plant::StateSpace p = testing::SecondOrderPlant(zeta, wn);
   const auto L = sim::BuildLoop(p, {}, Eigen::MatrixXd::Zero(1, 2), {sim::ChannelKind::kDisturbance, 0});
   sim::SimulationOptions o;
   o.horizon_s = 20;
@@ -85,8 +76,6 @@ TEST(SelectiveExact, MatchesFullPathOnEveryKubotaScenario) {
 
 TEST(SelectiveExact, MatchesFullPathOnTheBus) {
   const Problem pr = testing::LoadProblem("problems/ctms-bus.json");
-  const DesignSpec* d = pr.FindDesign("lqr");
-  ASSERT_NE(d, nullptr);
   Eigen::MatrixXd K = Eigen::MatrixXd::Zero(pr.plant.num_inputs(), pr.plant.num_states() + pr.controller.num_integrators());
   K(0, 0) = 1e3;  // any stabilising-or-not gain works: the comparison is engine against engine
   CompareOnProblem("problems/ctms-bus.json", K);

@@ -101,6 +101,8 @@ class MicroKernels {
   const sim::SimulationStatus& last_status() const { return last_status_; }
 
  private:
+  // One simulation of the scenario on `L` (CVODE or exact), status and checksum kept.
+  void Run(bool cvode, const sim::LoopModel& L, const sim::OutputSelection* selection);
   const Problem& problem_;
   MicroOptions options_;
   const Scenario* scenario_ = nullptr;

@@ -67,7 +67,6 @@ class Objective {
   Evaluator evaluator_;
   std::vector<std::unique_ptr<Evaluator>> parallel_evaluators_;  // one per scenario, when parallel
   std::vector<EvaluationOptions> options_;   // per scenario: what the requirements read from it
-  std::vector<EvaluationOptions> options_unchecked_;  // the same for a loop not known stable
   std::vector<int> needed_;                  // scenario indices that are simulated
   std::vector<ScenarioResult> results_;      // per scenario, reused
   std::vector<bool> simulated_;              // in this evaluation
