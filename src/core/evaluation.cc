@@ -59,13 +59,12 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   const bool comfort = options.comfort && roles.body_acceleration >= 0 && !P.is_discrete();
   if (comfort)
     sim::AppendOutputFilter(&L, roles.body_acceleration, wk_.A, wk_.B, wk_.C, "weighted_acceleration");
-  sim::OutputSelection selection;
   if (options.selective) {
-    selection.rows = options.outputs;
-    if (comfort) selection.rows.push_back(L.weighted_acceleration_row);
-    selection.control = options.control;
+    selection_.rows = options.outputs;  // kept between calls: no allocation per candidate
+    if (comfort) selection_.rows.push_back(L.weighted_acceleration_row);
+    selection_.control = options.control;
   }
-  const sim::OutputSelection* sel = options.selective ? &selection : nullptr;
+  const sim::OutputSelection* sel = options.selective ? &selection_ : nullptr;
   out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel);
   const bool rms = options.rms || !options.selective;
   ComputeScenarioMetrics(L, sc, out, options.known_stable, rms);

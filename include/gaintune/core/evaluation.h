@@ -122,6 +122,7 @@ class Evaluator {
   const Problem& problem_;
   sim::Simulator simulator_;
   sim::Simulator checker_;
+  sim::OutputSelection selection_;  // of the last selective evaluation
   metrics::LinearFilter wk_;
 };
 
