@@ -40,21 +40,27 @@ Eigen::VectorXd BalancingScaling(const Eigen::MatrixXd& A, const Eigen::MatrixXd
   if ((has_g && (G.rows() != n || G.cols() != n)) || (has_q && (Q.rows() != n || Q.cols() != n))) {
     throw std::invalid_argument("BalancingScaling: G and Q must be n x n or empty");
   }
+  // The diagonal of A is left out of the masses by zeroing it, not by subtracting it from the
+  // row and column sums: (1 + 1e-20) - 1 = 0 would hide an off-diagonal 1e-20 entirely.
   Eigen::MatrixXd a = A.cwiseAbs(), g, q;
+  a.diagonal().setZero();
   if (has_g) g = G.cwiseAbs();
   if (has_q) q = Q.cwiseAbs();
   Eigen::VectorXd d = Eigen::VectorXd::Ones(n);
+  // Each scale factor stays within 2^+-kMaxScalingExponent (no overflow, no runaway on reducible
+  // matrices, where Parlett-Reinsch need not converge).
+  const double d_max = std::ldexp(1.0, kMaxScalingExponent), d_min = 1.0 / d_max;
   for (int sweep = 0; sweep < kMaxBalanceSweeps; ++sweep) {
     bool converged = true;
     for (Eigen::Index i = 0; i < n; ++i) {
       // Mass multiplied by f when d_i *= f: column i of A and row/column i of Q; divided by f:
       // row i of A and row/column i of G.
-      double c = a.col(i).sum() - a(i, i);
-      double r = a.row(i).sum() - a(i, i);
+      double c = a.col(i).sum();
+      double r = a.row(i).sum();
       if (has_q) c += q.col(i).sum();
       if (has_g) r += g.row(i).sum();
       if (c == 0.0 || r == 0.0 || !std::isfinite(c) || !std::isfinite(r)) continue;
-      const double s = c + r;
+      const double s = c + r, c0 = c;
       double f = 1.0;
       double g_lo = r / kRadix;
       while (c < g_lo) {
@@ -66,7 +72,10 @@ Eigen::VectorXd BalancingScaling(const Eigen::MatrixXd& A, const Eigen::MatrixXd
         f /= kRadix;
         c /= kRadix * kRadix;
       }
-      if ((c + r) / f < kBalanceImprovement * s) {
+      if (d(i) * f > d_max) f = d_max / d(i);
+      if (d(i) * f < d_min) f = d_min / d(i);
+      c = c0 * f * f;  // the loops above track c f^2
+      if (f != 1.0 && (c + r) / f < kBalanceImprovement * s) {
         converged = false;
         d(i) *= f;
         a.col(i) *= f;
@@ -304,6 +313,163 @@ std::vector<PbhDefect> UncontrollableModes(const Eigen::MatrixXd& A, const Eigen
     if (rank < n) defects.push_back({lambda(k), rank});
   }
   return defects;
+}
+
+double UncontrollableRho(Eigen::Index n) {
+  return 1e3 * static_cast<double>(std::max<Eigen::Index>(n, 1)) *
+         std::numeric_limits<double>::epsilon();
+}
+
+Eigen::VectorXd ControllabilityScaling(const Eigen::MatrixXd& A) {
+  RequireSquare("ControllabilityScaling", "A", A.rows(), A.cols());
+  const Eigen::Index n = A.rows();
+  Eigen::VectorXi e = Eigen::VectorXi::Zero(n);  // d_i = 2^e_i
+  if (n == 0) return Eigen::VectorXd();
+  Eigen::MatrixXd a = A.cwiseAbs();
+  const Eigen::VectorXd diag = a.diagonal();
+  a.diagonal().setZero();
+  // The similarity-invariant size of A: its diagonal and the geometric means of the pairs.
+  double size = diag.maxCoeff();
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = 0; j < i; ++j) size = std::max(size, std::sqrt(a(i, j) * a(j, i)));
+  if (!(size > 0.0)) size = a.maxCoeff() > 0.0 ? a.maxCoeff() : 1.0;
+  // Isolated states (dgebal would permute them out): no off-diagonal mass to or from the rest.
+  std::vector<char> isolated(n, 0);
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if (isolated[i]) continue;
+      double c = 0.0, r = 0.0;
+      for (Eigen::Index j = 0; j < n; ++j) {
+        if (isolated[j]) continue;
+        c += a(j, i);
+        r += a(i, j);
+      }
+      if (c == 0.0 || r == 0.0) {
+        isolated[i] = 1;
+        changed = true;
+      }
+    }
+  }
+  for (int phase = 0; phase < 2; ++phase) {
+    for (int sweep = 0; sweep < kMaxBalanceSweeps; ++sweep) {
+      bool converged = true;
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (static_cast<bool>(isolated[i]) != (phase == 1)) continue;
+        double c = 0.0, r = 0.0;
+        for (Eigen::Index j = 0; j < n; ++j) {
+          if (phase == 0 && isolated[j]) continue;
+          c += a(j, i);
+          r += a(i, j);
+        }
+        if ((c == 0.0 && r == 0.0) || !std::isfinite(c) || !std::isfinite(r)) continue;
+        int k;
+        if (c == 0.0) {
+          k = static_cast<int>(std::lround(std::log2(r / size)));  // row mass / f = size
+        } else if (r == 0.0) {
+          k = static_cast<int>(std::lround(std::log2(size / c)));  // column mass * f = size
+        } else {
+          k = static_cast<int>(std::lround(0.5 * std::log2(r / c)));  // c f = r / f
+        }
+        const int target = std::clamp(e(i) + k, -kMaxScalingExponent, kMaxScalingExponent);
+        k = target - e(i);
+        if (k == 0) continue;
+        const double f = std::ldexp(1.0, k);
+        if (c > 0.0 && r > 0.0 && c * f + r / f >= kBalanceImprovement * (c + r)) continue;
+        converged = false;
+        e(i) = target;
+        a.col(i) *= f;
+        a.row(i) /= f;
+      }
+      if (converged) break;
+    }
+  }
+  Eigen::VectorXd d(n);
+  for (Eigen::Index i = 0; i < n; ++i) d(i) = std::ldexp(1.0, e(i));
+  return d;
+}
+
+std::vector<ModeTest> ClassifyModes(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                                    const std::function<bool(std::complex<double>)>& in_region) {
+  RequireSquare("ClassifyModes", "A", A.rows(), A.cols());
+  const Eigen::Index n = A.rows(), m = B.cols();
+  if (B.rows() != n) throw std::invalid_argument("ClassifyModes: B must have rows(A) rows");
+  if (!A.allFinite() || !B.allFinite()) {
+    throw std::invalid_argument("ClassifyModes: A and B must be finite");
+  }
+  std::vector<ModeTest> out;
+  if (n == 0) return out;
+  const Eigen::VectorXd d = ControllabilityScaling(A);
+  const Eigen::VectorXd di = d.cwiseInverse();
+  const Eigen::MatrixXd As = di.asDiagonal() * A * d.asDiagonal();
+  Eigen::MatrixXd Bs = di.asDiagonal() * B;
+  const double norm_a = std::max(As.norm(), std::numeric_limits<double>::min());
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const double nb = Bs.col(j).norm();
+    if (nb > 0.0) Bs.col(j) *= std::exp2(std::round(std::log2(norm_a / nb)));
+  }
+  Eigen::EigenSolver<Eigen::MatrixXd> eig(As, false);
+  if (eig.info() != Eigen::Success) {
+    throw std::runtime_error("ClassifyModes: eigenvalue computation did not converge");
+  }
+  const double floor = UncontrollableRho(n);
+  const Eigen::VectorXcd lambda = eig.eigenvalues();
+  for (Eigen::Index k = 0; k < n; ++k) {
+    if (in_region && !in_region(lambda(k))) continue;
+    Eigen::MatrixXcd M(n, n + m);
+    M.leftCols(n) = As.cast<cd>();
+    M.leftCols(n).diagonal().array() -= lambda(k);
+    M.rightCols(m) = Bs.cast<cd>();
+    Eigen::JacobiSVD<Eigen::MatrixXcd> svd(M);
+    const Eigen::VectorXd& s = svd.singularValues();
+    ModeTest t;
+    t.eigenvalue = lambda(k);
+    t.rho = s(0) > 0.0 && s.size() >= n ? s(n - 1) / s(0) : 0.0;
+    for (Eigen::Index i = 0; i < s.size(); ++i) t.rank += s(i) > kControllableRho * s(0) ? 1 : 0;
+    t.verdict = t.rho > kControllableRho ? ModeVerdict::kControllable
+                : t.rho <= floor         ? ModeVerdict::kUncontrollable
+                                         : ModeVerdict::kInconclusive;
+    out.push_back(t);
+  }
+  return out;
+}
+
+bool NeedsControl(std::complex<double> z, bool discrete) {
+  constexpr double kMargin = 1e-12;
+  return discrete ? std::abs(z) >= 1.0 - kMargin : z.real() >= -kMargin * std::max(1.0, std::abs(z));
+}
+
+StabilisabilityVerdict CheckStabilisability(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                                            bool discrete) {
+  StabilisabilityVerdict v;
+  const auto modes = ClassifyModes(A, B, [discrete](cd z) { return NeedsControl(z, discrete); });
+  for (const ModeTest& t : modes) {
+    if (t.verdict == ModeVerdict::kUncontrollable) v.uncontrollable.push_back(t);
+    if (t.verdict == ModeVerdict::kInconclusive) v.inconclusive.push_back(t);
+  }
+  std::ostringstream os;
+  if (!v.uncontrollable.empty()) {
+    v.kind = StabilisabilityVerdict::kNotStabilisable;
+    const ModeTest& t = v.uncontrollable.front();
+    os << "mode " << FormatComplex(t.eigenvalue) << " is uncontrollable (PBH rank " << t.rank
+       << " < " << A.rows() << ")";
+  } else if (!v.inconclusive.empty()) {
+    v.kind = StabilisabilityVerdict::kInconclusive;
+    const ModeTest& t = v.inconclusive.front();
+    os.precision(3);
+    os << "stabilisability numerically inconclusive: mode " << FormatComplex(t.eigenvalue)
+       << " has sigma_min / sigma_max = " << t.rho << " on the balanced [A - lambda I, B] (between "
+       << UncontrollableRho(A.rows()) << " and " << kControllableRho << "); treated as controllable";
+  }
+  v.message = os.str();
+  return v;
+}
+
+std::vector<std::complex<double>> UnstabilisableModes(const Eigen::MatrixXd& A,
+                                                      const Eigen::MatrixXd& B, bool discrete) {
+  std::vector<std::complex<double>> out;
+  for (const ModeTest& t : CheckStabilisability(A, B, discrete).uncontrollable) out.push_back(t.eigenvalue);
+  return out;
 }
 
 std::string FormatComplex(std::complex<double> z) {

@@ -5,6 +5,8 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include <unsupported/Eigen/MatrixFunctions>
 
@@ -226,9 +228,12 @@ std::string Replace(std::string s, const std::string& what) {
   return s.replace(pos, 2, what);
 }
 
-// Stabilisability of (A, B) and detectability of (Qh, Ah) on the balanced problem.
-void CheckModes(const char* fn, const Problem& p, const Reduced& r, const LqrOptions& options,
-                bool discrete, bool has_n) {
+// Stabilisability of (A, B) by the shared rule (CheckStabilisability, the loader's too, on the
+// original A and B so both see the same numbers), detectability of (Qh, Ah) on the balanced
+// problem. Returns the warnings (a numerically inconclusive stabilisability test).
+std::vector<std::string> CheckModes(const char* fn, const Problem& orig, const Problem& p,
+                                    const Reduced& r, const LqrOptions& options, bool discrete,
+                                    bool has_n) {
   const Eigen::Index n = p.A.rows();
   const double scale = std::max(1.0, p.A.norm());
   const double tol = options.stability_tolerance;
@@ -238,10 +243,12 @@ void CheckModes(const char* fn, const Problem& p, const Reduced& r, const LqrOpt
   auto on_boundary = [&](cd z) {
     return discrete ? std::abs(std::abs(z) - 1.0) <= tol : std::abs(z.real()) <= tol * scale;
   };
-  const auto unctrl = UncontrollableModes(p.A, p.B, not_stable, options.rank_tolerance);
-  if (!unctrl.empty()) {
-    Fail(fn, "(A, B) is not stabilisable: " + Replace(PbhMessage(unctrl.front(), n), "uncontrollable"));
+  std::vector<std::string> warnings;
+  const StabilisabilityVerdict stab = CheckStabilisability(orig.A, orig.B, discrete);
+  if (stab.kind == StabilisabilityVerdict::kNotStabilisable) {
+    Fail(fn, "(A, B) is not stabilisable: " + stab.message);
   }
+  if (stab.kind == StabilisabilityVerdict::kInconclusive) warnings.push_back(stab.message);
   // Detectability of (C, Ah) with Qh = C'C: the square-root factor, not Qh itself, or a weight
   // spanning many decades (CAREX 2.6) squares its dynamic range into the rank test.
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> qeig(r.Q);
@@ -258,6 +265,7 @@ void CheckModes(const char* fn, const Problem& p, const Reduced& r, const LqrOpt
                                                         : "has an unobservable mode on the stability boundary";
     Fail(fn, pair + " " + what + ": " + Replace(PbhMessage(unobs.front(), n), "unobservable from Q"));
   }
+  return warnings;
 }
 
 double OneNorm(const Eigen::MatrixXd& M) { return M.cwiseAbs().colwise().sum().maxCoeff(); }
@@ -369,7 +377,8 @@ LqrResult ContinuousLqr(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   const Scaling sc = ChooseScaling(orig, options.balance);
   const Problem sp = Scale(orig, sc);
   const Reduced r = Reduce(sp);
-  CheckModes(fn, sp, r, options, /*discrete=*/false, N.size() > 0);
+  const std::vector<std::string> warnings =
+      CheckModes(fn, orig, sp, r, options, /*discrete=*/false, N.size() > 0);
 
   // Hamiltonian [Ah -G; -Qh -Ah']: its stable invariant subspace is span [I; X].
   Eigen::MatrixXd H(2 * n, 2 * n);
@@ -395,6 +404,7 @@ LqrResult ContinuousLqr(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
         return SolveContinuousLyapunov(Acl, res.res.cast<double>());
       });
   LqrResult out = Finish(orig, sp, sc, Xs, /*discrete=*/false);
+  out.warnings = warnings;
   out.refinement_steps = steps;
   out.method = MethodString("Hamiltonian ordered Schur", options.balance, steps, "Newton-Kleinman");
   return out;
@@ -410,7 +420,8 @@ LqrResult DiscreteLqr(const Eigen::MatrixXd& Ad, const Eigen::MatrixXd& Bd,
   const Scaling sc = ChooseScaling(orig, options.balance);
   const Problem sp = Scale(orig, sc);
   const Reduced r = Reduce(sp);
-  CheckModes(fn, sp, r, options, /*discrete=*/true, N.size() > 0);
+  const std::vector<std::string> warnings =
+      CheckModes(fn, orig, sp, r, options, /*discrete=*/true, N.size() > 0);
 
   // Symplectic pencil M - lambda L, M = [Ah 0; -Qh I], L = [I G; 0 Ah']: its deflating subspace
   // for |lambda| < 1 is span [I; X]. The Cayley transform W = (M + L)^-1 (M - L) maps it to the
@@ -447,6 +458,7 @@ LqrResult DiscreteLqr(const Eigen::MatrixXd& Ad, const Eigen::MatrixXd& Bd,
         return SolveDiscreteLyapunov(Acl, res.res.cast<double>());
       });
   LqrResult out = Finish(orig, sp, sc, Xs, /*discrete=*/true);
+  out.warnings = warnings;
   out.refinement_steps = steps;
   out.method = MethodString("Cayley-transformed symplectic pencil ordered Schur", options.balance,
                             steps, "Hewer");
@@ -496,15 +508,50 @@ DiscreteWeights LqrdWeights(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   F.topRightCorner(n, m) = B;
   const Eigen::MatrixXd Nf = N.size() > 0 ? N : Eigen::MatrixXd::Zero(n, m);
   W << Q, Nf, Nf.transpose(), R;
-  // Van Loan: exp([-F' W; 0 F] Ts) = [* E12; 0 Phi], int_0^Ts e^{F't} W e^{Ft} dt = Phi' E12.
+  W = 0.5 * (W + W.transpose()).eval();
+  // G(h) = int_0^h e^{F't} W e^{Ft} dt. One Van Loan exponential over the whole sample,
+  // exp([-F' W; 0 F] Ts), needs e^{-F'Ts}: for a stable plant it grows like e^{|lambda| Ts}
+  // (e^4480 for the quarter car at Ts = 20 s) and the product Phi' E12 cancels to nothing (an
+  // indefinite result, or inf - inf). Instead: Van Loan only over h = Ts / 2^s with
+  // ||F h||_1 <= 1/2, where both blocks are tame, then doubling,
+  //   G(2h) = G(h) + Phi(h)' G(h) Phi(h),   Phi(2h) = Phi(h)^2,
+  // a sum of positive semidefinite terms when W is (no cancellation), symmetrised each step.
+  const double f_norm = F.cwiseAbs().colwise().sum().maxCoeff() * sample_time_s;
+  if (!std::isfinite(f_norm)) {
+    std::ostringstream os;
+    os << "||[A B]||_1 * sample_time_s overflows (sample_time_s = " << sample_time_s << ")";
+    Fail(fn, os.str());
+  }
+  int doublings = 0;
+  if (f_norm > 0.5) doublings = static_cast<int>(std::ceil(std::log2(f_norm / 0.5)));
+  const double h = std::ldexp(sample_time_s, -doublings);
   Eigen::MatrixXd C = Eigen::MatrixXd::Zero(2 * k, 2 * k);
-  C.topLeftCorner(k, k) = -F.transpose() * sample_time_s;
-  C.topRightCorner(k, k) = W * sample_time_s;
-  C.bottomRightCorner(k, k) = F * sample_time_s;
+  C.topLeftCorner(k, k) = -F.transpose() * h;
+  C.topRightCorner(k, k) = W * h;
+  C.bottomRightCorner(k, k) = F * h;
   const Eigen::MatrixXd E = C.exp();
-  const Eigen::MatrixXd Phi = E.bottomRightCorner(k, k);
+  Eigen::MatrixXd Phi = E.bottomRightCorner(k, k);
   Eigen::MatrixXd Wd = Phi.transpose() * E.topRightCorner(k, k);
   Wd = 0.5 * (Wd + Wd.transpose()).eval();
+  for (int i = 0; i < doublings; ++i) {
+    Wd += Phi.transpose() * Wd * Phi;
+    Wd = 0.5 * (Wd + Wd.transpose()).eval();
+    Phi = (Phi * Phi).eval();
+  }
+  // The plant's own ZOH model, as ZohDiscretize gives it (Eigen's scaled and squared Pade).
+  const Eigen::MatrixXd Ft = F * sample_time_s;
+  Phi = Ft.exp();
+  if (!Wd.allFinite() || !Phi.allFinite()) {
+    Eigen::EigenSolver<Eigen::MatrixXd> eig(A, false);
+    double abscissa = -std::numeric_limits<double>::infinity();
+    for (Eigen::Index i = 0; i < n; ++i) abscissa = std::max(abscissa, eig.eigenvalues()(i).real());
+    std::ostringstream os;
+    os << "the discretised weights overflow: the plant grows like e^(" << abscissa << " t) (its "
+          "spectral abscissa) and over sample_time_s = "
+       << sample_time_s << " s the cost integral int_0^Ts e^{F't} W e^{Ft} dt exceeds the double "
+          "range; use a shorter sample time";
+    Fail(fn, os.str());
+  }
   DiscreteWeights out;
   out.Ad = Phi.topLeftCorner(n, n);
   out.Bd = Phi.topRightCorner(n, m);

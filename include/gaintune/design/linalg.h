@@ -69,6 +69,64 @@ std::vector<PbhDefect> UncontrollableModes(const Eigen::MatrixXd& A, const Eigen
                                            const std::function<bool(std::complex<double>)>& in_region,
                                            double rank_tolerance);
 
+// ---------------------------------------------------------------- stabilisability (one rule)
+//
+// The stabilisability test shared by the problem loader and the LQR designs, so that the two
+// cannot disagree. Rank is invariant under a diagonal similarity of the state and a scaling of
+// the inputs, so the test is made invariant under them too:
+//  1. ControllabilityScaling: a state scaling d (powers of two, so exact; each |log2 d_i| <=
+//     kMaxScalingExponent) by Parlett-Reinsch balancing of A's off-diagonal masses on the states
+//     that are not isolated, then the isolated ones (zero off-diagonal row or column among the
+//     others: a chain, an integrator, A21 = 1e-20 alone) scaled so their one-sided mass equals
+//     the similarity-invariant size of A (max |A_ii|, max sqrt|A_ij A_ji|). A similarity leaves
+//     the diagonal, where the eigenvalue error sits, untouched: no rounding is amplified.
+//  2. The eigenvalues of the balanced A; for each one in the region, M = [A~ - lambda I, B~ S],
+//     B~'s columns scaled to ||A~||_F (powers of two), and rho = sigma_min(M) / sigma_max(M).
+//  3. rho > kControllableRho: controllable. rho <= kUncontrollableRho(n) = 1e3 n eps (rank lost
+//     to working precision): uncontrollable. In between: numerically inconclusive (a warning,
+//     never a refusal).
+enum class ModeVerdict { kControllable, kInconclusive, kUncontrollable };
+
+struct ModeTest {
+  std::complex<double> eigenvalue;  // of A (computed on the balanced matrix)
+  ModeVerdict verdict = ModeVerdict::kControllable;
+  double rho = 0.0;                 // sigma_min / sigma_max of the balanced [A - lambda I, B]
+  int rank = 0;                     // singular values above kControllableRho * sigma_max
+};
+
+constexpr double kControllableRho = 1e-9;
+constexpr int kMaxScalingExponent = 100;
+double UncontrollableRho(Eigen::Index n);  // 1e3 n eps
+
+// The scaling of step 1 (A: n x n). Returns d (n); A~ = D^-1 A D, B~ = D^-1 B.
+Eigen::VectorXd ControllabilityScaling(const Eigen::MatrixXd& A);
+
+// Steps 1-3 for every eigenvalue with in_region(lambda) true (empty function: all).
+// A: n x n, B: n x m, finite. Throws std::invalid_argument for sizes / non-finite entries.
+std::vector<ModeTest> ClassifyModes(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                                    const std::function<bool(std::complex<double>)>& in_region = {});
+
+// The region of stabilisability: a mode that is not asymptotically stable with the loader's
+// margin, Re(lambda) >= -1e-12 max(1, |lambda|) (continuous) or |lambda| >= 1 - 1e-12 (discrete).
+bool NeedsControl(std::complex<double> lambda, bool discrete);
+
+struct StabilisabilityVerdict {
+  enum Kind { kStabilisable, kInconclusive, kNotStabilisable };
+  Kind kind = kStabilisable;
+  std::vector<ModeTest> uncontrollable;  // clearly uncontrollable modes in the region
+  std::vector<ModeTest> inconclusive;    // modes the test cannot decide (warn, do not refuse)
+  // "" when stabilisable; otherwise e.g. "mode 0.5+0i is uncontrollable (PBH rank 3 < 4)" or
+  // "numerically inconclusive: mode ... (sigma_min / sigma_max = 3e-11 on the balanced
+  // [A - lambda I, B])".
+  std::string message;
+};
+StabilisabilityVerdict CheckStabilisability(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                                            bool discrete);
+
+// The clearly uncontrollable modes of CheckStabilisability (what the loader refuses).
+std::vector<std::complex<double>> UnstabilisableModes(const Eigen::MatrixXd& A,
+                                                      const Eigen::MatrixXd& B, bool discrete);
+
 // Numerical rank of M: singular values above tolerance * largest.
 int NumericalRank(const Eigen::MatrixXd& M, double tolerance);
 

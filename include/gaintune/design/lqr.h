@@ -23,6 +23,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include <Eigen/Dense>
 
@@ -35,10 +36,12 @@ struct LqrOptions {
   // Upper bound on Newton-Kleinman / Hewer refinement steps; refinement also stops as soon as
   // the extended-precision residual stops decreasing. 0 disables refinement. Range >= 0.
   int max_refinement_steps = 20;
-  // PBH tests: a singular value of [A - lambda I, B] (B columns scaled to ||A||) counts towards
-  // the rank when above rank_tolerance times the largest one. Range (0, 1).
+  // Detectability PBH test: a singular value of [A' - lambda I, C'] (C' columns scaled to ||A||)
+  // counts towards the rank when above rank_tolerance times the largest one. Range (0, 1).
+  // Stabilisability has no option: it is design::CheckStabilisability, the rule the problem
+  // loader uses, so that the two cannot disagree (its inconclusive verdict is a warning).
   double rank_tolerance = 1e-10;
-  // A mode counts as not asymptotically stable (needs to be controllable / observable) when
+  // A mode counts as not asymptotically stable (needs to be observable) when
   // Re(lambda) >= -stability_tolerance * max(1, ||A||) (continuous) or
   // |lambda| >= 1 - stability_tolerance (discrete), computed on the balanced matrices. (0, 1).
   double stability_tolerance = 1e-9;
@@ -79,6 +82,9 @@ struct LqrResult {
   // Relative errors in K and X of about condition_estimate * 1e-16 are to be expected.
   double condition_estimate = 0.0;
   int refinement_steps = 0;  // accepted Newton-Kleinman / Hewer steps
+  // Non-fatal diagnostics, e.g. a numerically inconclusive stabilisability test
+  // (design::CheckStabilisability): the design is computed, the caller should pass them on.
+  std::vector<std::string> warnings;
   std::string method;        // e.g. "balanced Hamiltonian ordered Schur + 2 Newton-Kleinman steps"
 };
 
@@ -106,14 +112,18 @@ Discretization ZohDiscretize(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
 
 // Discrete weights equivalent to the continuous cost over one sample with a ZOH input
 // (MATLAB lqrd): with F = [A B; 0 0] and W = [Q N; N' R],
-//   [Qd Nd; Nd' Rd] = int_0^Ts e^{F't} W e^{Ft} dt   (Van Loan, one exponential of size 2(n+m)).
+//   [Qd Nd; Nd' Rd] = int_0^Ts e^{F't} W e^{Ft} dt, computed as Van Loan's exponential of size
+//   2(n+m) over Ts / 2^s (||F Ts / 2^s||_1 <= 1/2) and s doublings G(2h) = G(h) + Phi(h)' G(h) Phi(h):
+//   sums of PSD terms, no cancellation however long Ts (a single Van Loan exponential over
+//   Ts = 20 s cancelled to an indefinite result). Symmetrised.
 // The discrete design is then DiscreteLqr(Ad, Bd, Qd, Rd, Nd).
 struct DiscreteWeights {
   Eigen::MatrixXd Ad, Bd;      // the ZOH plant, n x n and n x m
   Eigen::MatrixXd Qd, Rd, Nd;  // n x n, m x m, n x m
   double sample_time_s = 0.0;
 };
-// N may be empty. Throws std::invalid_argument like ZohDiscretize and for weight sizes.
+// N may be empty. Throws std::invalid_argument like ZohDiscretize, for weight sizes, and when the
+// weights overflow the double range (an unstable plant over a long sample), naming its growth.
 DiscreteWeights LqrdWeights(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
                             const Eigen::MatrixXd& Q, const Eigen::MatrixXd& R,
                             const Eigen::MatrixXd& N, double sample_time_s);
