@@ -19,13 +19,13 @@ double Median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-double TermValue(const tune::Objective& obj, const tune::CandidateValue& v, const std::string& metric) {
-  const auto labels = obj.TermLabels();
-  for (size_t i = 0; i < labels.size(); ++i)
-    if (labels[i].rfind(metric, 0) == 0) return v.term_values[i];
-  const auto cl = obj.ConstraintLabels();
-  for (size_t i = 0; i < cl.size(); ++i)
-    if (cl[i].rfind(metric, 0) == 0) return v.constraint_values[i];
+// The value of the first objective term, else constraint, on `metric` (NaN when none names it).
+double TermValue(const Problem& pr, const tune::CandidateValue& v, Metric metric) {
+  const auto& rq = pr.requirements;
+  for (size_t i = 0; i < rq.objective.size() && i < v.term_values.size(); ++i)
+    if (rq.objective[i].ref.metric == metric) return v.term_values[i];
+  for (size_t i = 0; i < rq.constraints.size() && i < v.constraint_values.size(); ++i)
+    if (rq.constraints[i].ref.metric == metric) return v.constraint_values[i];
   return NAN;
 }
 
@@ -66,10 +66,6 @@ void AnswerMetrics(const Problem& pr, const Eigen::MatrixXd& K, MethodRun* run) 
 
 }  // namespace
 
-bool IsStochastic(const std::string& m) {
-  return m == "GN_CRS2_LM" || m == "GN_ISRES" || m == "GN_ESCH";  // MLSL_LDS: Sobol points, deterministic
-}
-
 void MethodBenchOptions::Validate() const {
   if (seeds < 1) throw std::invalid_argument("MethodBenchOptions::seeds = " + std::to_string(seeds) + " must be >= 1");
   if (budget < 1) throw std::invalid_argument("MethodBenchOptions::budget = " + std::to_string(budget) + " must be >= 1");
@@ -91,25 +87,23 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
     if (out.start_design.empty() && pr.FindDesign("lqr")) out.start_design = "lqr";
   }
   const DesignSpec* start = pr.FindDesign(out.start_design);
-  if (!start || start->method == "tune")
+  if (!start || start->method == DesignMethod::kTune)
     throw std::invalid_argument("bench: start design '" + out.start_design + "' must be a closed-form design of the problem");
   out.start_K = ComputeDesign(pr, *start).K;
 
-  std::vector<std::string> methods = options.methods;
-  if (methods.empty())
-    methods = {"LN_COBYLA", "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD", "GN_CRS2_LM",
-               "GN_ISRES", "GN_DIRECT_L", "GN_ESCH", "G_MLSL_LDS", "GT_NELDERMEAD", "ipopt"};
+  std::vector<Algorithm> methods = options.methods;
+  if (methods.empty()) methods = AllAlgorithms();
   tune::Objective objective(pr);
   out.term_labels = objective.TermLabels();
   out.constraint_labels = objective.ConstraintLabels();
   for (const auto& d : pr.designs)
-    if (d.method != "tune") out.references.push_back({d.name, d.method, objective.Evaluate(ComputeDesign(pr, d).K)});
+    if (d.method != DesignMethod::kTune) out.references.push_back({d.name, d.method, objective.Evaluate(ComputeDesign(pr, d).K)});
 
   for (const auto& m : methods) {
-    const int seeds = IsStochastic(m) ? options.seeds : 1;
+    const int seeds = Traits(m).stochastic ? options.seeds : 1;
     for (int s = 1; s <= seeds; ++s) {
       TuneSpec spec;
-      spec.algorithm = m;
+      spec.algorithm = std::string(ToString(m));
       spec.start = out.start_design;
       spec.max_evaluations = options.budget;
       spec.max_wall_time_s = options.max_wall_time_s;
@@ -118,14 +112,15 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
       MethodRun run;
       run.method = m;
       run.seed = spec.seed;
-      if (m == "ipopt")
-        run.result = tune::RunIpopt(fresh, spec, out.start_K);
-      else
-        run.result = tune::RunTuner(fresh, spec, out.start_K);
-      run.settling_time_s = TermValue(fresh, run.result.value, "settling_time_s");
-      run.rebound_percent = TermValue(fresh, run.result.value, "rebound_percent");
-      run.comfort_aw = TermValue(fresh, run.result.value, "stationary_comfort_aw");
-      if (!std::isfinite(run.comfort_aw)) run.comfort_aw = TermValue(fresh, run.result.value, "comfort_aw");
+      tune::ProgressFn progress;
+      if (options.progress) progress = [&](const tune::TuneResult& r) { options.progress(m, spec.seed, r); };
+      run.result = tune::RunTuner(fresh, spec, out.start_K, progress, options.stop);
+      if (options.stop && options.stop->load())
+        throw std::invalid_argument("bench: stopped before the runs were complete");
+      run.settling_time_s = TermValue(pr, run.result.value, Metric::kSettlingTime);
+      run.rebound_percent = TermValue(pr, run.result.value, Metric::kReboundPercent);
+      run.comfort_aw = TermValue(pr, run.result.value, Metric::kStationaryComfortAw);
+      if (!std::isfinite(run.comfort_aw)) run.comfort_aw = TermValue(pr, run.result.value, Metric::kComfortAw);
       if (run.result.value.stable) AnswerMetrics(pr, run.result.K, &run);
       out.runs.push_back(std::move(run));
     }
@@ -145,7 +140,7 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
   for (const auto& m : methods) {
     MethodSummary s;
     s.method = m;
-    s.stochastic = IsStochastic(m);
+    s.stochastic = Traits(m).stochastic;
     std::vector<double> obj, evals, wall, settle, overshoot, rebound, comfort;
     std::vector<std::pair<double, int>> ranked;
     for (size_t i = 0; i < out.runs.size(); ++i) {

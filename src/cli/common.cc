@@ -1,9 +1,33 @@
 #include "cli/common.h"
 
-#include "gaintune/core/designs.h"
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <unistd.h>
+
 #include "gaintune/io/problem_file.h"
 
 namespace gaintune::cli {
+namespace {
+
+// The token the signal handler cancels: Cancel() is one lock-free atomic store.
+job::CancellationToken& Token() {
+  static job::CancellationToken token;
+  return token;
+}
+volatile std::sig_atomic_t g_signals = 0;
+
+extern "C" void OnSignal(int sig) {
+  if (g_signals++ > 0) {  // a second signal: stop now (the output set is all-or-nothing anyway)
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
+  Token().Cancel();
+}
+
+}  // namespace
 
 Problem LoadOrThrow(const std::string& path) {
   try {
@@ -15,63 +39,51 @@ Problem LoadOrThrow(const std::string& path) {
   }
 }
 
-DesignOutcome ComputeDesignOrThrow(const Problem& pr, const DesignSpec& d, const std::string& file) {
+job::JobResult RunCliJob(const Problem& pr, const job::JobSpec& spec, const std::string& out_dir, bool quiet) {
+  Token();  // constructed before the handler can run
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  const bool show = !quiet && isatty(STDERR_FILENO);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last = t0;
+  bool drawn = false;
+  const job::ProgressSink progress = [&](const job::Event& e) {
+    if (!show) return;
+    if (e.kind == job::EventKind::kTunerProgress) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now - t0 < std::chrono::seconds(1) || now - last < std::chrono::milliseconds(500)) return;
+      last = now;
+      std::fprintf(stderr, "\r%s: %ld/%ld evaluations, best %.6g%s   ", e.design.c_str(), e.evaluations, e.budget,
+                   e.best_objective, e.feasible ? " (feasible)" : " (infeasible)");
+      drawn = true;
+    } else if (drawn && e.kind == job::EventKind::kDesignFinished) {
+      std::fprintf(stderr, "\r%80s\r", "");
+      drawn = false;
+    }
+  };
+  io::FolderSink sink(out_dir);
   try {
-    return ComputeDesign(pr, d);
-  } catch (const std::invalid_argument& e) {
-    // The JSON path of the design, and of the field the message is about when it names one.
-    std::string path;
-    const auto i = &d - pr.designs.data();
-    if (i >= 0 && static_cast<size_t>(i) < pr.designs.size()) {
-      path = "/designs/" + std::to_string(i);
-      const std::string msg = e.what();
-      const std::string head = "design " + d.name + ": ";
-      std::string rest = msg.rfind(head, 0) == 0 ? msg.substr(head.size()) : msg;
-      const auto colon = rest.find(": ");
-      if (colon != std::string::npos && rest.substr(0, colon).find(' ') == std::string::npos)
-        rest = rest.substr(colon + 2);  // after "ContinuousLqr: ", "DiscreteLqr: ", "PlacePoles: "
-      if (d.method == "place") path += "/poles";
-      else if (rest.rfind("R ", 0) == 0) path += "/R";
-      else if (rest.rfind("Q ", 0) == 0 || rest.rfind("[Q N; N' R]", 0) == 0) path += "/Q";
-      else if (rest.rfind("N ", 0) == 0) path += "/N";
-    }
-    throw BadInput(file + path + ": " + e.what());
+    job::JobResult r = job::RunJob(pr, spec, sink, progress, Token());
+    if (drawn) std::fprintf(stderr, "\r%80s\r", "");
+    return r;
+  } catch (const job::JobInputError& e) {
+    throw BadInput(e.what());
   }
 }
 
-std::vector<const DesignSpec*> SelectDesigns(const Problem& pr, const std::vector<std::string>& names) {
-  std::vector<const DesignSpec*> out;
-  if (names.empty()) {
-    for (const auto& d : pr.designs) out.push_back(&d);
-    return out;
+int ExitCodeOf(const job::JobResult& r) {
+  for (const auto& w : r.warnings) std::cerr << "warning: " << w << "\n";
+  switch (r.status) {
+    case job::JobStatus::kSucceeded: return kExitOk;
+    case job::JobStatus::kCancelled:
+      std::cerr << r.message << "\n";
+      if (r.artifacts.empty()) std::cerr << "nothing written (use --checkpoint to keep the best designs found so far)\n";
+      else std::cerr << "checkpoint written: " << r.artifacts.size() << " files\n";
+      return kExitInterrupted;
+    case job::JobStatus::kCheckFailed: std::cerr << "error: " << r.message << "\n"; return kExitCheckFailed;
+    case job::JobStatus::kFailed: std::cerr << "error: job failed: " << r.message << "\n"; return kExitInternal;
   }
-  for (const auto& n : names) {
-    const auto* d = pr.FindDesign(n);
-    if (!d) {
-      std::string list;
-      for (const auto& x : pr.designs) list += (list.empty() ? "" : ", ") + x.name;
-      throw BadInput("--design " + n + ": no such design in the problem (designs: " + list + ")");
-    }
-    out.push_back(d);
-  }
-  return out;
-}
-
-std::vector<DesignResult> ComputeAndEvaluate(const Problem& pr, const std::vector<const DesignSpec*>& designs,
-                                             const EvaluationOptions& options) {
-  std::vector<DesignOutcome> outcomes;
-  for (const auto* d : designs) {
-    outcomes.push_back(ComputeDesignOrThrow(pr, *d, pr.source_path));
-  }
-  Evaluator ev(pr);
-  std::vector<DesignResult> results;
-  for (size_t i = 0; i < designs.size(); ++i) {
-    auto r = ev.Evaluate(designs[i]->name, designs[i]->method, outcomes[i].K, options);
-    r.description = designs[i]->description;
-    if (designs[i]->method != "given") r.outcome = outcomes[i];
-    results.push_back(std::move(r));
-  }
-  return results;
+  return kExitInternal;
 }
 
 }  // namespace gaintune::cli

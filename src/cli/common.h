@@ -1,5 +1,6 @@
-// Shared pieces of the command line: exit codes, loading with bad-input reporting, and the
-// registry each command file adds itself to.
+// Shared pieces of the command line: exit codes, loading with bad-input reporting, running a job
+// with the terminal as its progress consumer and SIGINT/SIGTERM as its cancel, and the registry
+// each command file adds itself to. No pipeline logic lives here: that is the job layer's.
 #pragma once
 
 #include <functional>
@@ -9,14 +10,16 @@
 
 #include <CLI/CLI.hpp>
 
-#include "gaintune/core/evaluation.h"
 #include "gaintune/core/problem.h"
+#include "gaintune/job/job.h"
 
 namespace gaintune::cli {
 
 constexpr int kExitOk = 0;
 constexpr int kExitInternal = 1;
 constexpr int kExitBadInput = 2;
+constexpr int kExitCheckFailed = 3;   // export --strict: the sampled loop fails its check
+constexpr int kExitInterrupted = 130;  // SIGINT / SIGTERM (128 + SIGINT)
 
 // Bad user input found by a command: printed as "error: ..." with exit code 2.
 struct BadInput : std::runtime_error {
@@ -32,19 +35,14 @@ struct Command {
 // Loads and checks a problem file; any problem becomes BadInput naming the file and JSON path.
 Problem LoadOrThrow(const std::string& path);
 
-// The designs named on the command line (all when empty); an unknown name is BadInput.
-std::vector<const DesignSpec*> SelectDesigns(const Problem& problem, const std::vector<std::string>& names);
+// Runs a job into the folder `out_dir`: a progress line on stderr for tuners (unless quiet or
+// stderr is not a terminal), SIGINT / SIGTERM cancel the job (a second one ends the process),
+// JobInputError becomes BadInput. Prints the job's report on stdout and its warnings on stderr.
+job::JobResult RunCliJob(const Problem& problem, const job::JobSpec& spec, const std::string& out_dir, bool quiet);
 
-// ComputeDesign, with a refused design (std::invalid_argument) turned into BadInput naming the
-// file, the design's JSON path (and its field: R, Q, N, poles, when the message is about one) and
-// the rule, e.g. "p.json/designs/1/R: design lqr: ContinuousLqr: R is not positive definite ...".
-DesignOutcome ComputeDesignOrThrow(const Problem& problem, const DesignSpec& design, const std::string& file);
-
-// Computes the closed-form designs (given, lqr, place) among `designs` and evaluates them;
-// a design that cannot be computed (bad weights, unstabilisable, ...) is BadInput.
-std::vector<DesignResult> ComputeAndEvaluate(const Problem& problem,
-                                             const std::vector<const DesignSpec*>& designs,
-                                             const EvaluationOptions& options);
+// The exit code of a finished job (0, 130 cancelled, 3 check failed, 1 failed), after printing
+// its message.
+int ExitCodeOf(const job::JobResult& result);
 
 // Each command file defines one of these.
 void AddValidateCommand(CLI::App& app, std::vector<Command>& commands);
@@ -52,5 +50,9 @@ void AddSimulateCommand(CLI::App& app, std::vector<Command>& commands);
 void AddExportCommand(CLI::App& app, std::vector<Command>& commands);
 void AddTuneCommand(CLI::App& app, std::vector<Command>& commands);
 void AddBenchCommand(CLI::App& app, std::vector<Command>& commands);
+// The service and its clients (serve_command.cc, submit_command.cc).
+void AddServeCommand(CLI::App& app, std::vector<Command>& commands);
+void AddSubmitCommand(CLI::App& app, std::vector<Command>& commands);
+void AddFetchCommand(CLI::App& app, std::vector<Command>& commands);
 
 }  // namespace gaintune::cli

@@ -8,14 +8,14 @@ namespace gaintune {
 
 DesignOutcome ComputeDesign(const Problem& pr, const DesignSpec& spec) {
   DesignOutcome out;
-  if (spec.method == "given") {
+  if (spec.method == DesignMethod::kGiven) {
     out.K = spec.K;
     return out;
   }
   Eigen::MatrixXd A, B;
   sim::AugmentedPlant(pr.plant, pr.controller, &A, &B);
   try {
-    if (spec.method == "lqr") {
+    if (spec.method == DesignMethod::kLqr) {
       const LqrSpec& l = *spec.lqr;
       Eigen::MatrixXd Q = l.Q, R = l.R, N = l.N;
       if (l.weights_source == "bryson") {
@@ -52,7 +52,7 @@ DesignOutcome ComputeDesign(const Problem& pr, const DesignSpec& spec) {
       out.K = out.lqr->K;
       return out;
     }
-    if (spec.method == "place") {
+    if (spec.method == DesignMethod::kPlace) {
       const auto& poles = spec.place->poles;
       out.requested_poles.resize(static_cast<Eigen::Index>(poles.size()));
       for (size_t i = 0; i < poles.size(); ++i) out.requested_poles(static_cast<Eigen::Index>(i)) = poles[i];
@@ -66,7 +66,7 @@ DesignOutcome ComputeDesign(const Problem& pr, const DesignSpec& spec) {
   } catch (const std::runtime_error& e) {
     throw std::runtime_error("design " + spec.name + ": " + e.what());
   }
-  throw std::invalid_argument("design " + spec.name + ": method " + spec.method + " has no closed form");
+  throw std::invalid_argument("design " + spec.name + ": method " + std::string(ToString(spec.method)) + " has no closed form");
 }
 
 }  // namespace gaintune

@@ -3,7 +3,7 @@
 namespace gaintune {
 
 std::string MetricRef::Label() const {
-  std::string s = metric;
+  std::string s(ToString(metric));
   if (!output.empty()) s += "(" + output + ")";
   if (!scenario.empty()) s += "@" + scenario;
   return s;

@@ -4,7 +4,6 @@
 #include <iomanip>
 #include <sstream>
 
-#include "gaintune/io/plots.h"
 
 namespace gaintune::io {
 namespace {
@@ -65,24 +64,31 @@ std::string SummaryTable(const Problem& pr, const std::vector<DesignResult>& des
   return os.str();
 }
 
+std::string PutPlot(OutputSink& sink, const std::string& rel, const std::string& title, const std::string& xlabel,
+                    const std::vector<Panel>& panels, int columns, int width_px, int height_px) {
+  const std::string local = sink.ScratchPath(rel);
+  const std::string err = PlotPanels(local, title, xlabel, panels, columns, width_px, height_px);
+  if (!err.empty()) return err;
+  sink.PutFile(rel, local);
+  return "";
+}
+
 OutputFiles WriteRunOutputs(const Problem& pr, const std::vector<DesignResult>& designs, const RunInfo& info,
-                            const std::string& dir, const std::string& json_name) {
-  namespace fs = std::filesystem;
+                            OutputSink& sink, const std::string& json_name, const std::function<bool()>& cancelled) {
   OutputFiles files;
-  std::error_code ec;
-  fs::create_directories(fs::path(dir) / "csv", ec);
-  if (ec) throw std::runtime_error("cannot create '" + dir + "/csv': " + ec.message());
-  fs::create_directories(fs::path(dir) / "plots", ec);
-  if (ec) throw std::runtime_error("cannot create '" + dir + "/plots': " + ec.message());
-  const std::string json_path = (fs::path(dir) / json_name).string();
-  WriteFileAtomic(json_path, ResultJson(pr, designs, info));
-  files.written.push_back(json_path);
+  auto check = [&]() {
+    if (cancelled && cancelled()) throw WriteCancelled();
+  };
+  check();
+  sink.Put(json_name, ResultJson(pr, designs, info));
+  files.written.push_back(json_name);
   for (const auto& d : designs)
     for (const auto& s : d.scenarios) {
       if (s.trajectory.num_samples() == 0) continue;
-      const std::string path = (fs::path(dir) / "csv" / (d.name + "__" + s.name + ".csv")).string();
-      WriteFileAtomic(path, TrajectoryCsv(pr, s));
-      files.written.push_back(path);
+      check();
+      const std::string rel = "csv/" + d.name + "__" + s.name + ".csv";
+      sink.Put(rel, TrajectoryCsv(pr, s));
+      files.written.push_back(rel);
     }
   // Plots: y, xs, u, body acceleration per scenario, every design overlaid.
   auto row_of = [&](const std::string& name) { return pr.plant.OutputIndex(name); };
@@ -107,7 +113,8 @@ OutputFiles WriteRunOutputs(const Problem& pr, const std::vector<DesignResult>& 
       reference = static_cast<int>(i);
       break;
     }
-  auto plot = [&](size_t si, const std::vector<int>& which, const std::string& path) {
+  auto plot = [&](size_t si, const std::vector<int>& which, const std::string& rel) {
+    check();
     std::vector<Panel> panels;
     for (const auto& w : want) {
       Panel p;
@@ -128,20 +135,18 @@ OutputFiles WriteRunOutputs(const Problem& pr, const std::vector<DesignResult>& 
     const auto& sc = pr.scenarios[si];
     std::string names;
     for (int di : which) names += (names.empty() ? "" : ", ") + designs[di].name;
-    const std::string err = PlotPanels(path, pr.name + ": " + sc.name + " (" + sc.input_type + " on " + sc.channel_name +
-                                                 "): " + names, "time [s]", panels);
-    if (err.empty()) files.written.push_back(path);
+    const std::string err = PutPlot(sink, rel, pr.name + ": " + sc.name + " (" + sc.input_type + " on " +
+                                              sc.channel_name + "): " + names, "time [s]", panels);
+    if (err.empty()) files.written.push_back(rel);
     else files.warnings.push_back(err);
   };
   std::vector<int> all(designs.size());
   for (size_t i = 0; i < designs.size(); ++i) all[i] = static_cast<int>(i);
   for (size_t si = 0; si < pr.scenarios.size(); ++si) {
-    plot(si, all, (fs::path(dir) / "plots" / (pr.scenarios[si].name + ".png")).string());
+    plot(si, all, "plots/" + pr.scenarios[si].name + ".png");
     for (size_t di = 0; di < designs.size(); ++di) {
       if (static_cast<int>(di) == reference || reference < 0) continue;
-      fs::create_directories(fs::path(dir) / "plots" / designs[di].name, ec);
-      plot(si, {reference, static_cast<int>(di)},
-           (fs::path(dir) / "plots" / designs[di].name / (pr.scenarios[si].name + ".png")).string());
+      plot(si, {reference, static_cast<int>(di)}, "plots/" + designs[di].name + "/" + pr.scenarios[si].name + ".png");
     }
   }
   return files;

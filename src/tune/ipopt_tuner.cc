@@ -75,7 +75,7 @@ struct Run {
   bool stopped_by_budget = false, stopped_by_time = false;
 
   double WallTime() const {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return wall_time_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
 
   // known: the true value at x when already computed (the start).
@@ -98,6 +98,7 @@ struct Run {
       r.K = K;
       r.value = v;
       r.feasible = v.feasible;
+      r.best_x = true_x;
     }
     r.history.push_back({r.evaluations, r.value.objective, r.feasible});
     for (const std::string e : {"exact", "cvode", "discrete"})
@@ -107,6 +108,8 @@ struct Run {
     r.wall_time_s = WallTime();
     if (*progress) (*progress)(r);
   }
+  std::vector<double> start_x;  // Ipopt's starting point (0: K = K0; a checkpoint's x)
+  double wall_time_before = 0;  // a resumed run: the checkpoint's wall time
 
   // The surrogates at x; gradients only when asked (a line-search trial needs values only).
   const SmoothValue* At(const double* x, int n, bool gradients) {
@@ -159,7 +162,7 @@ class TuningNlp : public Ipopt::TNLP {
   bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool init_z, Ipopt::Number*,
                           Ipopt::Number*, Ipopt::Index, bool init_lambda, Ipopt::Number*) override {
     if (!init_x || init_z || init_lambda) return false;
-    std::fill(x, x + n, 0.0);  // K = K0
+    std::copy(run_->start_x.begin(), run_->start_x.begin() + n, x);  // K = K0, or a checkpoint's point
     return true;
   }
 
@@ -233,7 +236,7 @@ class TuningNlp : public Ipopt::TNLP {
 }  // namespace
 
 TuneResult RunIpopt(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
-                    const ProgressFn& progress, const std::atomic<bool>* stop) {
+                    const ProgressFn& progress, const std::atomic<bool>* stop, const TunerCheckpoint* resume) {
   TuneResult result;
   result.algorithm = "ipopt";
   result.K = K0;
@@ -254,6 +257,14 @@ TuneResult RunIpopt(Objective& objective, const TuneSpec& spec, const Eigen::Mat
   }
   if (!(spec.bound_factor > 1))
     return finish("failed: bound_factor = " + std::to_string(spec.bound_factor) + " must be > 1", false);
+  if (resume && resume->x.size() != free_index.size())
+    return finish("failed: the checkpoint has " + std::to_string(resume->x.size()) + " variables, the run " +
+                      std::to_string(free_index.size()),
+                  false);
+  if (resume) {
+    result.resumed_from = *resume;
+    result.evaluations = resume->evaluations;
+  }
 
   // The start, with the true metrics: evaluation 1, and the term weights of the surrogate.
   Run run;
@@ -264,21 +275,28 @@ TuneResult RunIpopt(Objective& objective, const TuneSpec& spec, const Eigen::Mat
   run.progress = &progress;
   run.stop = stop;
   run.start = start;
+  if (resume) run.wall_time_before = resume->wall_time_s;
   const CandidateValue at_K0 = objective.Evaluate(K0);
   std::unique_ptr<SmoothObjective> smooth;
   try {
     smooth = std::make_unique<SmoothObjective>(objective.problem(), K0, objective.bounds(), at_K0);
   } catch (const std::exception& e) {
     result.value = at_K0;
-    result.evaluations = 1;
+    result.evaluations += 1;
     result.feasible = at_K0.feasible;
-    result.history.push_back({1, at_K0.objective, at_K0.feasible});
+    result.history.push_back({result.evaluations, at_K0.objective, at_K0.feasible});
     return finish(std::string("failed: ") + e.what(), false);
   }
   run.smooth = smooth.get();
   const int n = smooth->num_variables();
   // Count the start as the first true evaluation (Ipopt's first point is x = 0, K = K0).
   run.TrueAt(std::vector<double>(n, 0.0).data(), n, &at_K0);
+  run.start_x.assign(n, 0.0);
+  if (resume) {
+    // The checkpoint's point is evaluated (and ranked) before Ipopt starts from it.
+    run.TrueAt(resume->x.data(), n);
+    run.start_x = resume->x;
+  }
 
   Ipopt::SmartPtr<TuningNlp> nlp = new TuningNlp(&run);
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
@@ -289,7 +307,7 @@ TuneResult RunIpopt(Objective& objective, const TuneSpec& spec, const Eigen::Mat
   opts.SetNumericValue("tol", kIpoptTolerance);
   opts.SetNumericValue("constr_viol_tol", kIpoptConstraintViolation);
   opts.SetIntegerValue("max_iter", static_cast<int>(std::min<long>(spec.max_evaluations, 1000000)));
-  opts.SetNumericValue("max_cpu_time", spec.max_wall_time_s);
+  opts.SetNumericValue("max_cpu_time", std::max(1e-3, spec.max_wall_time_s - run.wall_time_before));
   opts.SetStringValue("mu_strategy", "adaptive");
   std::string status;
   bool ok = true;

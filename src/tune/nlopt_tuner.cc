@@ -5,28 +5,28 @@
 
 #include <nlopt.hpp>
 
+#include "gaintune/core/vocabulary.h"
+#include "gaintune/tune/ipopt_tuner.h"
 #include "gaintune/tune/tuner.h"
 
 namespace gaintune::tune {
 namespace {
 
-struct NloptAlgorithm {
-  nlopt::algorithm algorithm;
-  bool native_constraints;
-  bool global;
-};
-
-NloptAlgorithm Lookup(const std::string& name) {
-  if (name == "LN_COBYLA") return {nlopt::LN_COBYLA, true, false};
-  if (name == "LN_BOBYQA") return {nlopt::LN_BOBYQA, false, false};
-  if (name == "LN_SBPLX") return {nlopt::LN_SBPLX, false, false};
-  if (name == "LN_NELDERMEAD") return {nlopt::LN_NELDERMEAD, false, false};
-  if (name == "GN_CRS2_LM") return {nlopt::GN_CRS2_LM, false, true};
-  if (name == "GN_ISRES") return {nlopt::GN_ISRES, true, true};
-  if (name == "GN_DIRECT_L") return {nlopt::GN_DIRECT_L, false, true};
-  if (name == "GN_ESCH") return {nlopt::GN_ESCH, false, true};
-  if (name == "G_MLSL_LDS") return {nlopt::G_MLSL_LDS, false, true};
-  throw std::invalid_argument("RunTuner: unknown NLopt algorithm '" + name + "'");
+nlopt::algorithm NloptOf(Algorithm a) {
+  switch (a) {
+    case Algorithm::kLnCobyla: return nlopt::LN_COBYLA;
+    case Algorithm::kLnBobyqa: return nlopt::LN_BOBYQA;
+    case Algorithm::kLnSbplx: return nlopt::LN_SBPLX;
+    case Algorithm::kLnNelderMead: return nlopt::LN_NELDERMEAD;
+    case Algorithm::kGnCrs2Lm: return nlopt::GN_CRS2_LM;
+    case Algorithm::kGnIsres: return nlopt::GN_ISRES;
+    case Algorithm::kGnDirectL: return nlopt::GN_DIRECT_L;
+    case Algorithm::kGnEsch: return nlopt::GN_ESCH;
+    case Algorithm::kGMlslLds: return nlopt::G_MLSL_LDS;
+    case Algorithm::kGtNelderMead:
+    case Algorithm::kIpopt: break;
+  }
+  throw std::invalid_argument("RunTuner: " + std::string(ToString(a)) + " is not an NLopt algorithm");
 }
 
 const char* ResultText(nlopt::result r) {
@@ -58,6 +58,11 @@ struct Run {
   bool have_best = false;
   double best_key = INFINITY;  // feasible objective, or kUnstablePenalty*10 + violation
   std::chrono::steady_clock::time_point start;
+  double wall_time_before = 0;  // a resumed run: the checkpoint's wall time
+  bool time_up = false;         // max_wall_time_s reached (checked at every evaluation)
+  int start_index = 0;
+
+  bool Stopped() const { return time_up || (stop && stop->load()); }
 
   const CandidateValue& At(const double* x, unsigned n) {
     if (last_x.size() == n && std::equal(last_x.begin(), last_x.end(), x)) return last;
@@ -75,18 +80,19 @@ struct Run {
       r.K = K;
       r.value = last;
       r.feasible = last.feasible;
+      r.best_x = last_x;
     }
+    r.start_index = start_index;
     r.history.push_back({r.evaluations, r.value.objective, r.feasible});
     for (const std::string e : {"exact", "cvode", "discrete"})
       if (last.engines.find(e) != std::string::npos &&
           std::find(r.engines_used.begin(), r.engines_used.end(), e) == r.engines_used.end())
         r.engines_used.push_back(e);
-    r.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    r.wall_time_s = wall_time_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (r.wall_time_s >= spec->max_wall_time_s) time_up = true;
     if (*progress) (*progress)(r);
-    if (stop && stop->load()) {
-      r.interrupted = true;
-      if (outer) outer->force_stop();
-    }
+    if (stop && stop->load()) r.interrupted = true;
+    if (Stopped() && outer) outer->force_stop();
     return last;
   }
 
@@ -123,15 +129,18 @@ std::string StandardNelderMead(Run& run, std::vector<double> x0, const std::vect
     const CandidateValue& v = run.At(x.data(), static_cast<unsigned>(n));
     return v.feasible ? v.objective : 1e12 + std::max(v.max_violation(), 0.0) + 1e-9 * v.objective;
   };
-  auto stopped = [&]() { return run.stop && run.stop->load(); };
+  auto stopped = [&]() { return run.Stopped(); };
   std::vector<std::vector<double>> sim(n + 1, x0);
   std::vector<double> fs(n + 1);
   fs[0] = f(sim[0]);
-  for (size_t i = 0; i < n && used() < budget; ++i) {
+  for (size_t i = 0; i < n && used() < budget && !stopped(); ++i) {
     sim[i + 1][i] += step;
     fs[i + 1] = f(sim[i + 1]);
   }
-  if (used() < static_cast<long>(n) + 1) return "max_evaluations reached";
+  if (used() < static_cast<long>(n) + 1) {
+    if (stopped()) return run.time_up && !run.result->interrupted ? "max_wall_time_s reached" : "interrupted";
+    return "max_evaluations reached";
+  }
   std::vector<size_t> order(n + 1);
   std::vector<double> xbar(n), xr(n), xe(n), xc(n), f2(n + 1);
   std::vector<std::vector<double>> s2(n + 1);  // reordering buffers: the vertices move, none is copied
@@ -144,7 +153,7 @@ std::string StandardNelderMead(Run& run, std::vector<double> x0, const std::vect
     }
     sim.swap(s2);
     fs.swap(f2);
-    if (stopped()) return "interrupted";
+    if (stopped()) return run.time_up && !run.result->interrupted ? "max_wall_time_s reached" : "interrupted";
     double dx = 0, df = 0;
     for (size_t i = 1; i <= n; ++i) {
       df = std::max(df, std::abs(fs[i] - fs[0]));
@@ -181,7 +190,7 @@ std::string StandardNelderMead(Run& run, std::vector<double> x0, const std::vect
       if (fc < fs[n]) { sim[n] = xc; fs[n] = fc; } else { shrink = true; }
     }
     if (shrink)
-      for (size_t i = 1; i <= n && used() < budget; ++i) {
+      for (size_t i = 1; i <= n && used() < budget && !stopped(); ++i) {
         for (size_t j = 0; j < n; ++j) sim[i][j] = sim[0][j] + 0.5 * (sim[i][j] - sim[0][j]);
         fs[i] = f(sim[i]);
       }
@@ -203,11 +212,32 @@ Eigen::MatrixXd GainFromScaled(const Eigen::MatrixXd& K0, const std::vector<int>
   return K;
 }
 
+TunerCheckpoint TuneResult::Checkpoint(std::uint64_t seed) const {
+  TunerCheckpoint c;
+  c.x = best_x;
+  c.K = K;
+  c.evaluations = evaluations;
+  c.wall_time_s = wall_time_s;
+  c.start_index = start_index;
+  c.seed = seed;
+  c.best_objective = value.objective;
+  c.feasible = feasible;
+  return c;
+}
+
 TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
-                    const ProgressFn& progress, const std::atomic<bool>* stop) {
+                    const ProgressFn& progress, const std::atomic<bool>* stop, const TunerCheckpoint* resume) {
+  const std::optional<Algorithm> algorithm = TryParse<Algorithm>(spec.algorithm);
+  if (algorithm == Algorithm::kIpopt) return RunIpopt(objective, spec, K0, progress, stop, resume);
   TuneResult result;
   result.algorithm = spec.algorithm;
   result.K = K0;
+  if (!algorithm) {
+    result.ok = false;
+    result.status = "failed: unknown " + std::string(VocabularyKind<Algorithm>()) + " '" + spec.algorithm +
+                    "' (valid: " + ValidNames<Algorithm>() + ")";
+    return result;
+  }
   Run run{&objective, objective.simulations(), &spec, K0, FreeGainEntries(K0), &result, &progress, stop};
   const long simulations_at_start = run.simulations_at_start;
   run.start = std::chrono::steady_clock::now();
@@ -219,13 +249,22 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
     result.value = objective.Evaluate(K0);
     return result;
   }
-  const bool standard_nm = spec.algorithm == "GT_NELDERMEAD";
-  NloptAlgorithm alg{nlopt::LN_NELDERMEAD, false, false};
-  try {
-    if (!standard_nm) alg = Lookup(spec.algorithm);
-  } catch (const std::invalid_argument& e) {
+  if (resume && (resume->x.size() != n || resume->seed != spec.seed || resume->start_index < 0 ||
+                 resume->start_index >= spec.starts)) {
     result.ok = false;
-    result.status = std::string("failed: ") + e.what();
+    result.status = "failed: the checkpoint does not fit this run (" + std::to_string(resume->x.size()) +
+                    " variables, seed " + std::to_string(resume->seed) + ", start " +
+                    std::to_string(resume->start_index) + "; the run has " + std::to_string(n) + ", seed " +
+                    std::to_string(spec.seed) + ", " + std::to_string(spec.starts) + " starts)";
+    return result;
+  }
+  const Algorithm alg = *algorithm;
+  const AlgorithmTraits traits = Traits(alg);
+  const bool standard_nm = alg == Algorithm::kGtNelderMead;
+  const std::optional<Algorithm> local = TryParse<Algorithm>(spec.local_algorithm);
+  if (!local || !Traits(*local).local_subsidiary) {
+    result.ok = false;
+    result.status = "failed: local_algorithm '" + spec.local_algorithm + "' must be a local NLopt method";
     return result;
   }
   const double bound = std::log(spec.bound_factor);
@@ -233,6 +272,18 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
   std::mt19937_64 rng(spec.seed);
   result.starts = spec.starts;
   std::string status;
+  int first_start = 0;
+  if (resume) {
+    // Continue: the evaluations and wall time already used count against the budget; the best
+    // point so far is evaluated again first (the same gain, bit for bit: the same x).
+    result.resumed_from = *resume;
+    result.evaluations = resume->evaluations;
+    run.wall_time_before = resume->wall_time_s;
+    first_start = resume->start_index;
+    run.start_index = first_start;
+    run.At(resume->x.data(), n);
+    run.last_x.clear();
+  }
   for (int s = 0; s < spec.starts; ++s) {
     // Start 0 is the start gain; the others are seeded log-uniform perturbations of it.
     std::vector<double> x(n, 0.0);
@@ -241,9 +292,20 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
         const double u = static_cast<double>(rng() >> 11) * 0x1.0p-53;  // portable uniform [0, 1)
         x[i] = std::clamp((2 * u - 1) * spec.start_spread, -bound, bound);
       }
+    if (s < first_start) continue;  // ran before the checkpoint (its draws are replayed above)
+    if (resume && s == first_start) x = resume->x;  // the interrupted start continues from its best
+    run.start_index = s;
     const long remaining = spec.max_evaluations - result.evaluations;
     const double time_left = spec.max_wall_time_s - result.wall_time_s;
-    if (remaining <= 0 || time_left <= 0 || result.interrupted) break;
+    if (remaining <= 0) {
+      status = "max_evaluations reached";
+      break;
+    }
+    if (time_left <= 0 || run.time_up) {
+      status = "max_wall_time_s reached";
+      break;
+    }
+    if (result.interrupted) break;
     const long budget = s + 1 == spec.starts ? remaining : std::max(1L, remaining / (spec.starts - s));
     if (standard_nm) {
       status = StandardNelderMead(run, x, lo, hi, spec.initial_step.value_or(std::min(0.5, bound / 2)), budget,
@@ -252,9 +314,9 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
       continue;
     }
     nlopt::srand(spec.seed + static_cast<unsigned long>(s));
-    const bool wrap = !alg.native_constraints && m > 0;
-    nlopt::opt inner(alg.algorithm, n);
-    nlopt::opt outer(wrap ? nlopt::AUGLAG : alg.algorithm, n);
+    const bool wrap = !traits.native_constraints && m > 0;
+    nlopt::opt inner(NloptOf(alg), n);
+    nlopt::opt outer(wrap ? nlopt::AUGLAG : NloptOf(alg), n);
     nlopt::opt& opt = wrap ? outer : inner;
     run.outer = &opt;
     opt.set_lower_bounds(lo);
@@ -265,16 +327,16 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
     opt.set_xtol_rel(spec.xtol_rel);
     opt.set_ftol_rel(spec.ftol_rel);
     if (m > 0) opt.add_inequality_mconstraint(Run::G, &run, std::vector<double>(m, kConstraintTolerance));
-    if (!alg.global) opt.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
-    nlopt::opt local(Lookup(spec.local_algorithm).algorithm, n);
-    if (spec.algorithm == "G_MLSL_LDS") {
-      local.set_xtol_rel(spec.xtol_rel);
-      local.set_ftol_rel(spec.ftol_rel);
-      local.set_maxeval(static_cast<int>(std::max(10L, budget / 10)));
+    if (!traits.global) opt.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
+    nlopt::opt local_opt(NloptOf(*local), n);
+    if (alg == Algorithm::kGMlslLds) {
+      local_opt.set_xtol_rel(spec.xtol_rel);
+      local_opt.set_ftol_rel(spec.ftol_rel);
+      local_opt.set_maxeval(static_cast<int>(std::max(10L, budget / 10)));
       if (wrap) {
-        inner.set_local_optimizer(local);
+        inner.set_local_optimizer(local_opt);
       } else {
-        opt.set_local_optimizer(local);
+        opt.set_local_optimizer(local_opt);
       }
     }
     if (wrap) {
@@ -283,7 +345,7 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
       inner.set_xtol_rel(spec.xtol_rel);
       inner.set_ftol_rel(spec.ftol_rel);
       inner.set_maxeval(static_cast<int>(budget));
-      if (!alg.global) inner.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
+      if (!traits.global) inner.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
       outer.set_local_optimizer(inner);
       result.algorithm = "AUGLAG(" + spec.algorithm + ")";
     }
@@ -292,7 +354,7 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
       const nlopt::result r = opt.optimize(x, fopt);
       status = ResultText(r);
     } catch (const nlopt::forced_stop&) {
-      status = "interrupted";
+      status = result.interrupted ? "interrupted" : "max_wall_time_s reached";
     } catch (const nlopt::roundoff_limited&) {
       status = "roundoff limited (the best point is kept)";
     } catch (const std::exception& e) {
@@ -307,7 +369,7 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
   }
   result.status = status + (spec.starts > 1 ? " (last of " + std::to_string(spec.starts) + " starts)" : "");
   result.simulations = objective.simulations() - simulations_at_start;
-  result.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - run.start).count();
+  result.wall_time_s = run.wall_time_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - run.start).count();
   return result;
 }
 

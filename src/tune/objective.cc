@@ -26,16 +26,19 @@ double CandidateValue::max_violation() const {
   return violations.empty() ? 0 : m;
 }
 
-double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& m, double horizon_s, bool graded) {
-  if (metric == "settling_time_s") return SettlingOrPenalty(m.settling_peak_relative, m.final_deviation, horizon_s, graded);
-  if (metric == "settling_time_step_relative_s") return SettlingOrPenalty(m.settling_step_relative, m.final_deviation, horizon_s, graded);
-  if (metric == "settling_time_absolute_s") return SettlingOrPenalty(m.settling_absolute, m.final_deviation, horizon_s, graded);
-  if (metric == "overshoot_percent") return m.overshoot_percent ? *m.overshoot_percent : NAN;
-  if (metric == "rebound_percent") return m.final_value ? m.rebound_percent : NAN;
-  if (metric == "peak") return m.peak;
-  if (metric == "peak_over_input") return m.peak_over_input ? *m.peak_over_input : NAN;
-  if (metric == "rms") return m.rms;
-  return NAN;
+double PenalisedMetric(Metric metric, const metrics::OutputMetrics& m, double horizon_s, bool graded) {
+  switch (metric) {
+    case Metric::kSettlingTime: return SettlingOrPenalty(m.settling_peak_relative, m.final_deviation, horizon_s, graded);
+    case Metric::kSettlingTimeStepRelative:
+      return SettlingOrPenalty(m.settling_step_relative, m.final_deviation, horizon_s, graded);
+    case Metric::kSettlingTimeAbsolute: return SettlingOrPenalty(m.settling_absolute, m.final_deviation, horizon_s, graded);
+    case Metric::kOvershootPercent: return m.overshoot_percent ? *m.overshoot_percent : NAN;
+    case Metric::kReboundPercent: return m.final_value ? m.rebound_percent : NAN;
+    case Metric::kPeak: return m.peak;
+    case Metric::kPeakOverInput: return m.peak_over_input ? *m.peak_over_input : NAN;
+    case Metric::kRms: return m.rms;
+    default: return NAN;  // not a per-output metric
+  }
 }
 
 Objective::Objective(const Problem& problem) : problem_(problem), evaluator_(problem) {
@@ -44,7 +47,7 @@ Objective::Objective(const Problem& problem) : problem_(problem), evaluator_(pro
   for (const auto& sc : problem_.scenarios) options_.push_back(OptionsFor(sc));
   std::vector<bool> need(problem_.scenarios.size(), false);
   auto mark = [&](const MetricRef& r) {
-    if (r.scenario.empty() || r.metric == "stationary_comfort_aw") return;
+    if (r.scenario.empty() || !Traits(r.metric).needs_simulation) return;
     for (size_t i = 0; i < problem_.scenarios.size(); ++i)
       if (problem_.scenarios[i].name == r.scenario) need[i] = true;
   };
@@ -87,12 +90,12 @@ std::vector<std::string> Objective::TermLabels() const {
 
 double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const sim::PoleReport& poles,
                          CandidateValue* v) {
-  if (ref.metric == "spectral_abscissa") return poles.spectral_abscissa;
+  if (ref.metric == Metric::kSpectralAbscissa) return poles.spectral_abscissa;
   int si = -1;
   for (size_t i = 0; i < problem_.scenarios.size(); ++i)
     if (problem_.scenarios[i].name == ref.scenario) si = static_cast<int>(i);
   const Scenario& sc = problem_.scenarios[si];
-  if (ref.metric == "stationary_comfort_aw") {
+  if (ref.metric == Metric::kStationaryComfortAw) {
     if (!poles.stable) return NAN;
     try {
       const auto st = evaluator_.Stationary(K, sc);
@@ -121,15 +124,17 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
     const int io = problem_.plant.OutputIndex(ref.output);
     return PenalisedMetric(ref.metric, r.outputs[io], sc.simulation.horizon_s, !problem_.requirements.fixed_penalty);
   }
-  if (ref.metric == "peak_control_N") return r.peak_control_N.maxCoeff();
-  if (ref.metric == "rms_control_N") return r.rms_control_N.maxCoeff();
-  if (ref.metric == "rms_body_acceleration") return r.rms_body_acceleration.value_or(NAN);
-  if (ref.metric == "comfort_aw") return r.comfort ? r.comfort->aw_rms : NAN;
-  if (ref.metric == "comfort_vdv") return r.comfort ? r.comfort->vdv : NAN;
-  if (ref.metric == "comfort_mtvv") return r.comfort ? r.comfort->mtvv : NAN;
-  if (ref.metric == "max_suspension_travel_m") return r.max_suspension_travel_m.value_or(NAN);
-  if (ref.metric == "max_tyre_load_ratio") return r.max_tyre_load_ratio.value_or(NAN);
-  return NAN;
+  switch (ref.metric) {
+    case Metric::kPeakControl: return r.peak_control_N.maxCoeff();
+    case Metric::kRmsControl: return r.rms_control_N.maxCoeff();
+    case Metric::kRmsBodyAcceleration: return r.rms_body_acceleration.value_or(NAN);
+    case Metric::kComfortAw: return r.comfort ? r.comfort->aw_rms : NAN;
+    case Metric::kComfortVdv: return r.comfort ? r.comfort->vdv : NAN;
+    case Metric::kComfortMtvv: return r.comfort ? r.comfort->mtvv : NAN;
+    case Metric::kMaxSuspensionTravel: return r.max_suspension_travel_m.value_or(NAN);
+    case Metric::kMaxTyreLoadRatio: return r.max_tyre_load_ratio.value_or(NAN);
+    default: return NAN;
+  }
 }
 
 EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
@@ -151,22 +156,26 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
   };
   auto mark = [&](const MetricRef& r) {
     // Metrics that need no simulation of the scenario (Lyapunov comfort, poles).
-    if (r.scenario != sc.name || r.metric == "stationary_comfort_aw" || r.metric == "spectral_abscissa") return;
-    if (r.metric == "rms" || r.metric == "rms_control_N" || r.metric == "rms_body_acceleration") o.rms = true;
+    const MetricTraits t = Traits(r.metric);
+    if (r.scenario != sc.name || !t.needs_simulation) return;
+    if (t.reads_rms) o.rms = true;
+    if (t.reads_control) o.control = true;
+    if (t.reads_comfort) o.comfort = true;
     if (!r.output.empty()) {
       if (!need_output(problem_.plant.OutputIndex(r.output))) o.selective = false;
-    } else if (r.metric == "peak_control_N" || r.metric == "rms_control_N") {
-      o.control = true;
-    } else if (r.metric.rfind("comfort_", 0) == 0) {
-      o.comfort = true;
-    } else if (r.metric == "rms_body_acceleration") {
-      if (!need_output(roles.body_acceleration)) o.selective = false;
-    } else if (r.metric == "max_suspension_travel_m") {
-      if (!need_output(roles.suspension_deflection)) o.selective = false;
-    } else if (r.metric == "max_tyre_load_ratio") {
-      if (!need_output(roles.dynamic_tyre_force)) o.selective = false;
-    } else {
-      o.selective = false;  // a metric this list does not know: evaluate everything
+      return;
+    }
+    switch (t.role) {
+      case MetricRole::kNone: break;
+      case MetricRole::kBodyAcceleration:
+        if (!t.reads_comfort && !need_output(roles.body_acceleration)) o.selective = false;
+        break;
+      case MetricRole::kSuspensionDeflection:
+        if (!need_output(roles.suspension_deflection)) o.selective = false;
+        break;
+      case MetricRole::kDynamicTyreForce:
+        if (!need_output(roles.dynamic_tyre_force)) o.selective = false;
+        break;
     }
   };
   for (const auto& c : problem_.requirements.constraints) mark(c.ref);
@@ -224,7 +233,7 @@ CandidateValue Objective::Evaluate(const Eigen::MatrixXd& K) {
     v.constraint_values.assign(nc, NAN);
     v.violations.assign(nc, kUndefinedViolation * (1 + std::min(std::max(excess, 0.0), 1e6)));
     for (size_t j = 0; j < nc; ++j)
-      if (rq.constraints[j].ref.metric == "spectral_abscissa") {
+      if (rq.constraints[j].ref.metric == Metric::kSpectralAbscissa) {
         v.constraint_values[j] = poles.spectral_abscissa;
         v.violations[j] = (poles.spectral_abscissa - bounds_[j]) / std::max(std::abs(bounds_[j]), 1e-3);
       }

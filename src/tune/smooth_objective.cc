@@ -23,9 +23,9 @@ using Kind = Quantity::Kind;
 // A violation scale for bounds near zero, as Objective::Evaluate uses.
 constexpr double kMinBoundScale = 1e-3;
 
-bool IsStepShapeMetric(const std::string& m) {
-  return m == "settling_time_s" || m == "settling_time_step_relative_s" || m == "settling_time_absolute_s" ||
-         m == "overshoot_percent" || m == "rebound_percent";
+bool IsStepShapeMetric(Metric m) {
+  return m == Metric::kSettlingTime || m == Metric::kSettlingTimeStepRelative || m == Metric::kSettlingTimeAbsolute ||
+         m == Metric::kOvershootPercent || m == Metric::kReboundPercent;
 }
 
 // The derivative of the loop's feedback maps u = Cu xi + du s along each scaled variable:
@@ -293,15 +293,15 @@ SmoothObjective::SmoothObjective(const Problem& problem, const Eigen::MatrixXd& 
     q->scale = 1;
     const bool continuous = !problem.plant.is_discrete();
     if (!continuous) return false;
-    const std::string& m = ref.metric;
-    if (m == "spectral_abscissa") {
+    const Metric m = ref.metric;
+    if (m == Metric::kSpectralAbscissa) {
       q->kind = Kind::kAbscissa;
       q->scenario = -1;
       return true;
     }
     if (q->scenario < 0) return false;
     const Scenario& sc = problem.scenarios[q->scenario];
-    if (m == "stationary_comfort_aw") {
+    if (m == Metric::kStationaryComfortAw) {
       q->kind = Kind::kComfort;
       return sc.random_road.has_value() && sc.channel.kind == sim::ChannelKind::kDisturbance &&
              roles.body_acceleration >= 0;
@@ -315,9 +315,9 @@ SmoothObjective::SmoothObjective(const Problem& problem, const Eigen::MatrixXd& 
         q->kind = Kind::kTimeWeightedIse;
         return !constraint;
       }
-      if (m == "rms") { q->kind = Kind::kRms; return true; }
-      if (m == "peak") { q->kind = Kind::kKs; q->scale = scale; return true; }
-      if (m == "peak_over_input" && sc.input_amplitude > 0 && std::isfinite(sc.input_amplitude)) {
+      if (m == Metric::kRms) { q->kind = Kind::kRms; return true; }
+      if (m == Metric::kPeak) { q->kind = Kind::kKs; q->scale = scale; return true; }
+      if (m == Metric::kPeakOverInput && sc.input_amplitude > 0 && std::isfinite(sc.input_amplitude)) {
         // KS of |y| / (scale amplitude): the peak over the input amplitude, as a KS aggregate.
         q->kind = Kind::kKs;
         q->scale = scale * sc.input_amplitude;
@@ -326,20 +326,20 @@ SmoothObjective::SmoothObjective(const Problem& problem, const Eigen::MatrixXd& 
       return false;
     }
     const int nu = problem.plant.num_inputs();
-    if (m == "peak_control_N") { q->kind = Kind::kKs; q->control = true; q->row = -1; q->scale = scale; return true; }
-    if (m == "rms_control_N" && nu == 1) { q->kind = Kind::kRms; q->control = true; q->row = 0; return true; }
-    if (m == "rms_body_acceleration" && roles.body_acceleration >= 0) {
+    if (m == Metric::kPeakControl) { q->kind = Kind::kKs; q->control = true; q->row = -1; q->scale = scale; return true; }
+    if (m == Metric::kRmsControl && nu == 1) { q->kind = Kind::kRms; q->control = true; q->row = 0; return true; }
+    if (m == Metric::kRmsBodyAcceleration && roles.body_acceleration >= 0) {
       q->kind = Kind::kRms;
       q->row = roles.body_acceleration;
       return true;
     }
-    if (m == "max_suspension_travel_m" && roles.suspension_deflection >= 0) {
+    if (m == Metric::kMaxSuspensionTravel && roles.suspension_deflection >= 0) {
       q->kind = Kind::kKs;
       q->row = roles.suspension_deflection;
       q->scale = scale;
       return true;
     }
-    if (m == "max_tyre_load_ratio" && roles.dynamic_tyre_force >= 0 && roles.static_tyre_load_N > 0) {
+    if (m == Metric::kMaxTyreLoadRatio && roles.dynamic_tyre_force >= 0 && roles.static_tyre_load_N > 0) {
       q->kind = Kind::kKs;
       q->row = roles.dynamic_tyre_force;
       q->scale = scale * roles.static_tyre_load_N;
@@ -361,7 +361,7 @@ SmoothObjective::SmoothObjective(const Problem& problem, const Eigen::MatrixXd& 
     const auto& c = rq.constraints[j];
     const double bound = bounds.at(j);
     Quantity q;
-    const bool abscissa = c.ref.metric == "spectral_abscissa";
+    const bool abscissa = c.ref.metric == Metric::kSpectralAbscissa;
     if (!abscissa && !(bound > 0)) {
       unsupported_.push_back(static_cast<int>(j));  // a non-positive bound on a magnitude
       continue;

@@ -28,7 +28,7 @@ Problem Tracking() {
 TEST(MethodBench, FindsTheKnownOptimumAndReportsEveryColumn) {
   const Problem p = Tracking();
   MethodBenchOptions o;
-  o.methods = {"LN_COBYLA", "GN_CRS2_LM", "GT_NELDERMEAD"};
+  o.methods = {Algorithm::kLnCobyla, Algorithm::kGnCrs2Lm, Algorithm::kGtNelderMead};
   o.seeds = 2;
   o.budget = 400;
   const MethodBenchResult r = RunMethodBench(p, o);
@@ -38,8 +38,8 @@ TEST(MethodBench, FindsTheKnownOptimumAndReportsEveryColumn) {
   const double optimum = std::sqrt(1.0 / 40.0);
   EXPECT_NEAR(r.best_objective, optimum, 2e-3 * optimum);
   for (const auto& s : r.summary) {
-    SCOPED_TRACE(s.method);
-    EXPECT_EQ(s.runs, s.method == "GN_CRS2_LM" ? 2 : 1);
+    SCOPED_TRACE(std::string(ToString(s.method)));
+    EXPECT_EQ(s.runs, s.method == Algorithm::kGnCrs2Lm ? 2 : 1);
     ASSERT_GT(s.feasible_runs, 0);
     EXPECT_LE(s.min_objective, s.median_objective);
     EXPECT_LE(s.median_objective, s.max_objective);
@@ -57,7 +57,7 @@ TEST(MethodBench, FindsTheKnownOptimumAndReportsEveryColumn) {
   EXPECT_TRUE(someone);
   // COBYLA's answer: near k = (1, 1), so its step metrics are the closed form's.
   const MethodRun& cobyla = r.runs[0];
-  ASSERT_EQ(cobyla.method, "LN_COBYLA");
+  ASSERT_EQ(ToString(cobyla.method), "LN_COBYLA");
   EXPECT_NEAR(cobyla.rebound_percent, 100 * std::exp(-0.5 * M_PI / std::sqrt(0.75)), 0.6);
   EXPECT_TRUE(std::isnan(cobyla.overshoot_percent));  // the final value of e is 0: undefined
   EXPECT_GT(cobyla.settling_time_s, 5.0);  // 2 % of the peak under the envelope e^{-t/2} / 0.866

@@ -13,7 +13,7 @@ TEST(CtmsBus, PolesAndRoadStepMetricsMatchReference) {
   const auto ref = testing::ReadJson("tests/data/paper_reference.json")["ctms_bus"];
   Evaluator ev(pr);
   const auto* d = pr.FindDesign("ctms");
-  const auto r = ev.Evaluate(d->name, d->method, d->K, {});
+  const auto r = ev.Evaluate(d->name, std::string(ToString(d->method)), d->K, {});
   for (const auto& p : ref["closed_loop_poles"]) {
     const std::complex<double> z(p[0].get<double>(), p[1].get<double>());
     double best = 1e300;

@@ -27,7 +27,7 @@ class PaperTest : public ::testing::Test {
     EvaluationOptions o;
     o.cross_check = cross_check;
     const auto* d = problem_.FindDesign(design);
-    return ev.Evaluate(d->name, d->method, d->K, o);
+    return ev.Evaluate(d->name, std::string(ToString(d->method)), d->K, o);
   }
   const ScenarioResult& Scenario(const DesignResult& d, const std::string& name) {
     for (const auto& s : d.scenarios)
@@ -82,7 +82,7 @@ TEST_F(PaperTest, RoadStepStateJumpThroughTyreDamper) {
   EvaluationOptions o;
   o.keep_trajectories = true;
   const auto* d = problem_.FindDesign("passive");
-  const auto r = ev.Evaluate(d->name, d->method, d->K, o);
+  const auto r = ev.Evaluate(d->name, std::string(ToString(d->method)), d->K, o);
   const auto& tr = Scenario(r, "road_step").trajectory;
   const int iv = problem_.plant.OutputIndex("suspension_velocity");
   EXPECT_NEAR(tr.Y(iv, 0), -22500.0 / 90.0 * 0.25, 1e-12);  // y'(0+) = -(b2/M2) 0.25 = -62.5

@@ -144,7 +144,7 @@ TEST(ProblemFile, UnknownNamesAndTypes) {
   EXPECT_THAT(ErrorOf(j), HasSubstr("/controller/integral_of/0 = \"travel\": is not an output of the plant"));
   j = Base();
   j["plant"]["type"] = "half_car";
-  EXPECT_THAT(ErrorOf(j), HasSubstr("/plant/type = \"half_car\": must be quarter_car or state_space"));
+  EXPECT_THAT(ErrorOf(j), HasSubstr("/plant/type = \"half_car\": must be one of quarter_car, state_space"));
   j = Base();
   j["scenarios"][0]["input"]["type"] = "chirp";
   EXPECT_THAT(ErrorOf(j), HasSubstr("/scenarios/0/input/type = \"chirp\": must be one of"));

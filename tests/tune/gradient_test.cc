@@ -134,9 +134,10 @@ TEST(Gradient, SurrogatesAgreeWithTheTrueMetricsWhereTheyShould) {
   EXPECT_NEAR(v.f, 1.0, 1e-12);
   for (int j = 0; j < s.num_constraints(); ++j) {
     const int src = s.constraint_sources()[j];
-    const std::string& metric = p.requirements.constraints[src].ref.metric;
+    const Metric m = p.requirements.constraints[src].ref.metric;
+    const std::string metric(ToString(m));
     const double t = truth.constraint_values[src], sur = v.constraint_surrogates(j);
-    if (metric == "stationary_comfort_aw" || metric == "spectral_abscissa") {
+    if (m == Metric::kStationaryComfortAw || m == Metric::kSpectralAbscissa) {
       // The same Lyapunov equation / eigenvalue: equal to rounding.
       EXPECT_NEAR(sur, t, 1e-9 * std::abs(t)) << metric;
     } else {

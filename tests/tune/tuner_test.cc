@@ -92,10 +92,10 @@ TEST(Tuner, PenalisedSettlingGrowsWithTheFinalDeviation) {
   m.settling_peak_relative.status = metrics::SettlingStatus::kNotSettled;
   m.settling_peak_relative.band = 0.01;
   m.final_deviation = 0.01 * std::exp(1.0);
-  EXPECT_NEAR(PenalisedMetric("settling_time_s", m, 10), 20.0, 1e-12);
+  EXPECT_NEAR(PenalisedMetric(Metric::kSettlingTime, m, 10), 20.0, 1e-12);
   m.settling_peak_relative.status = metrics::SettlingStatus::kSettled;
   m.settling_peak_relative.time_s = 3;
-  EXPECT_EQ(PenalisedMetric("settling_time_s", m, 10), 3.0);
+  EXPECT_EQ(PenalisedMetric(Metric::kSettlingTime, m, 10), 3.0);
 }
 
 TEST(Tuner, ZeroStartCannotBeScaledLogarithmically) {

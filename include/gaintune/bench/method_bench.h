@@ -9,22 +9,29 @@
 
 #include <Eigen/Dense>
 
+#include <atomic>
+#include <functional>
+
 #include "gaintune/core/problem.h"
+#include "gaintune/core/vocabulary.h"
 #include "gaintune/tune/tuner.h"
 
 namespace gaintune::bench {
 
 struct MethodBenchOptions {
-  std::vector<std::string> methods;  // empty: every NLopt algorithm of the tuner and ipopt
+  std::vector<Algorithm> methods;    // empty: every algorithm (AllAlgorithms())
   int seeds = 3;                     // runs of each stochastic method (seeds 1..seeds), >= 1
   long budget = 500;                 // evaluations per run, >= 1
   double max_wall_time_s = 600;      // per run
   std::string start;                 // start design; empty: the first tuner's start, else "lqr"
+  // Called after each evaluation of each run (method, seed, the run so far); may be empty.
+  std::function<void(Algorithm, std::uint64_t, const tune::TuneResult&)> progress;
+  const std::atomic<bool>* stop = nullptr;  // polled at every evaluation; ends the bench early
   void Validate() const;
 };
 
 struct MethodRun {
-  std::string method;
+  Algorithm method = Algorithm::kLnCobyla;
   std::uint64_t seed = 0;
   tune::TuneResult result;
   std::optional<long> evaluations_to_1_percent;  // of the best objective found by any run
@@ -35,7 +42,7 @@ struct MethodRun {
 };
 
 struct MethodSummary {
-  std::string method;
+  Algorithm method = Algorithm::kLnCobyla;
   bool stochastic = false;
   int runs = 0, feasible_runs = 0;
   double median_objective = NAN, min_objective = NAN, max_objective = NAN;  // feasible runs
@@ -47,7 +54,8 @@ struct MethodSummary {
 };
 
 struct ReferenceRow {
-  std::string design, method;
+  std::string design;
+  DesignMethod method = DesignMethod::kGiven;
   tune::CandidateValue value;
 };
 
@@ -61,9 +69,9 @@ struct MethodBenchResult {
   std::vector<std::string> term_labels, constraint_labels;
 };
 
-// Throws std::invalid_argument when the problem has no requirements or no usable start.
 MethodBenchResult RunMethodBench(const Problem& problem, const MethodBenchOptions& options);
 
-bool IsStochastic(const std::string& method);  // GN_CRS2_LM, GN_ISRES, GN_ESCH (seeded)
+// Throws std::invalid_argument when the problem has no requirements or no usable start, and
+// when the run was stopped through options.stop (the runs so far are then not a benchmark).
 
 }  // namespace gaintune::bench

@@ -10,6 +10,7 @@
 
 #include <Eigen/Dense>
 
+#include "gaintune/core/vocabulary.h"
 #include "gaintune/metrics/step_metrics.h"
 #include "gaintune/plant/quarter_car.h"
 #include "gaintune/plant/state_space.h"
@@ -60,7 +61,7 @@ struct PlaceSpec {
 // "road_step"), per scenario ("peak_control_N" on "road_step"), the Lyapunov comfort of an
 // ISO 8608 scenario ("stationary_comfort_aw"), or per design ("spectral_abscissa").
 struct MetricRef {
-  std::string metric;
+  Metric metric = Metric::kSettlingTime;
   std::string scenario;  // empty for per-design metrics
   std::string output;    // empty unless a per-output metric
   std::string Label() const;
@@ -109,7 +110,7 @@ struct TuneSpec {
 
 struct DesignSpec {
   std::string name;
-  std::string method;            // "given", "lqr", "place", "tune"
+  DesignMethod method = DesignMethod::kGiven;
   std::string description;
   Eigen::MatrixXd K;             // m x (n + ni) for "given"
   std::optional<LqrSpec> lqr;
@@ -122,7 +123,7 @@ struct Problem {
   std::string description;
   std::string source_path;       // the file it was read from ("" when built in code)
   std::string source_sha256;     // of the file's bytes
-  std::string plant_type;        // "quarter_car" or "state_space"
+  PlantType plant_type = PlantType::kStateSpace;
   std::optional<plant::QuarterCarParams> quarter_car;
   plant::StateSpace plant;
   plant::SuspensionRoles roles;

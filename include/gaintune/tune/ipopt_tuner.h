@@ -38,8 +38,10 @@ inline constexpr double kIpoptTolerance = 1e-7;
 
 // spec: max_evaluations bounds the true evaluations (checked at every Ipopt iteration),
 // max_wall_time_s the wall time, bound_factor the gain bounds. stop (may be null) is polled at
-// every iteration.
+// every iteration. resume (may be null): as RunTuner's; Ipopt starts from the checkpoint's point
+// (the surrogate's weights still come from K0, which counts as one evaluation).
 TuneResult RunIpopt(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
-                    const ProgressFn& progress = {}, const std::atomic<bool>* stop = nullptr);
+                    const ProgressFn& progress = {}, const std::atomic<bool>* stop = nullptr,
+                    const TunerCheckpoint* resume = nullptr);
 
 }  // namespace gaintune::tune

@@ -79,7 +79,7 @@ class Objective {
 // not reached within the horizon T is T (1 + ln(|e(T)| / band)), which grows with how far from
 // settled the response ends; other undefined metrics are NaN (the caller penalises). With
 // graded = false an unsettled response is NaN too (Requirements::fixed_penalty).
-double PenalisedMetric(const std::string& metric, const metrics::OutputMetrics& m, double horizon_s,
+double PenalisedMetric(Metric metric, const metrics::OutputMetrics& m, double horizon_s,
                        bool graded = true);
 
 }  // namespace gaintune::tune

@@ -11,7 +11,10 @@
 #pragma once
 
 #include <atomic>
+#include <cmath>
+#include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,6 +28,20 @@ namespace gaintune::tune {
 struct HistoryPoint {
   long evaluation = 0;      // 1-based evaluation count
   double best_objective = 0;  // best feasible objective so far (or best penalised if none yet)
+  bool feasible = false;
+};
+
+// Where a tuner run stood: enough to continue it with its remaining budget. x holds the scaled
+// variables of the best point (x_ij = ln(K_ij / K0_ij) over the free entries of the start gain
+// K0), so a resumed run evaluates exactly the same gain again.
+struct TunerCheckpoint {
+  std::vector<double> x;        // best point so far, scaled variables
+  Eigen::MatrixXd K;            // its gain (for reports; x is what a resume reads)
+  long evaluations = 0;         // evaluations used up to the checkpoint
+  double wall_time_s = 0;       // wall time used up to the checkpoint
+  int start_index = 0;          // multi-start: the start (0-based) that was running
+  std::uint64_t seed = 1;       // the run's seed (a resume must use the same)
+  double best_objective = NAN;  // objective of the best point
   bool feasible = false;
 };
 
@@ -42,15 +59,28 @@ struct TuneResult {
   int starts = 1;
   std::vector<HistoryPoint> history;  // one point per evaluation
   std::vector<std::string> engines_used;
+  std::vector<double> best_x;     // scaled variables of K (empty when the start gain is zero)
+  int start_index = 0;            // multi-start: the start running at the last evaluation
+  std::optional<TunerCheckpoint> resumed_from;  // set when the run continued a checkpoint
+
+  // The checkpoint of this run as it stands (best point, evaluations, wall time, start, seed).
+  TunerCheckpoint Checkpoint(std::uint64_t seed) const;
 };
 
 // Called after each evaluation (for progress output); may be empty.
 using ProgressFn = std::function<void(const TuneResult& so_far)>;
 
 // Runs `spec` from K0. `stop` (may be null) is polled at every evaluation: set it to end the run
-// cleanly (SIGINT). Never throws for an optimiser failure: that is a status.
+// cleanly (a cancelled job). Every stop criterion holds for every algorithm: max_evaluations
+// (counting the checkpoint's), max_wall_time_s (checked at every evaluation, counting the
+// checkpoint's wall time), xtol_rel / ftol_rel where the algorithm has them, and `stop`.
+// `resume` (may be null): continue that checkpoint with the remaining budget: the checkpoint's
+// point is evaluated first (so the run ends at least as good), the multi-start continues at its
+// start index with the same seeded perturbations, K0 and the bounds are those of the first run.
+// Never throws for an optimiser failure: that is a status.
 TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
-                    const ProgressFn& progress = {}, const std::atomic<bool>* stop = nullptr);
+                    const ProgressFn& progress = {}, const std::atomic<bool>* stop = nullptr,
+                    const TunerCheckpoint* resume = nullptr);
 
 // The gain of scaled variables x (the mapping above), for tests and the Ipopt tuner.
 Eigen::MatrixXd GainFromScaled(const Eigen::MatrixXd& K0, const std::vector<int>& free_index,

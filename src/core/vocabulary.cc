@@ -1,0 +1,149 @@
+#include "gaintune/core/vocabulary.h"
+
+namespace gaintune {
+
+template <>
+const std::vector<VocabularyEntry<DesignMethod>>& VocabularyTable<DesignMethod>() {
+  static const std::vector<VocabularyEntry<DesignMethod>> t = {
+      {DesignMethod::kGiven, "given", "a gain written in the problem file (K)"},
+      {DesignMethod::kLqr, "lqr", "linear-quadratic regulator on the gain coordinates (Q, R, N or Bryson)"},
+      {DesignMethod::kPlace, "place", "pole placement (poles of the loop on the gain coordinates)"},
+      {DesignMethod::kTune, "tune", "optimisation over simulated scenarios from a start design (needs requirements)"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<DesignMethod>() {
+  return "design method";
+}
+
+template <>
+const std::vector<VocabularyEntry<Algorithm>>& VocabularyTable<Algorithm>() {
+  static const std::vector<VocabularyEntry<Algorithm>> t = {
+      {Algorithm::kLnCobyla, "LN_COBYLA", "NLopt COBYLA: local, linear approximations, native constraints"},
+      {Algorithm::kLnBobyqa, "LN_BOBYQA", "NLopt BOBYQA: local, quadratic models (constraints by AUGLAG)"},
+      {Algorithm::kLnSbplx, "LN_SBPLX", "NLopt Subplex: local, Nelder-Mead on subspaces (constraints by AUGLAG)"},
+      {Algorithm::kLnNelderMead, "LN_NELDERMEAD", "NLopt Nelder-Mead with restarts (constraints by AUGLAG)"},
+      {Algorithm::kGnCrs2Lm, "GN_CRS2_LM", "NLopt controlled random search: global, seeded (constraints by AUGLAG)"},
+      {Algorithm::kGnIsres, "GN_ISRES", "NLopt ISRES evolution strategy: global, seeded, native constraints"},
+      {Algorithm::kGnDirectL, "GN_DIRECT_L", "NLopt DIRECT-L: global, deterministic (constraints by AUGLAG)"},
+      {Algorithm::kGnEsch, "GN_ESCH", "NLopt ESCH evolutionary: global, seeded (constraints by AUGLAG)"},
+      {Algorithm::kGMlslLds, "G_MLSL_LDS", "NLopt MLSL on Sobol points with a local method (constraints by AUGLAG)"},
+      {Algorithm::kGtNelderMead, "GT_NELDERMEAD",
+       "textbook Nelder-Mead (Lagarias et al. 1998, as SciPy), constraints as an extreme barrier"},
+      {Algorithm::kIpopt, "ipopt", "Ipopt interior point on smooth surrogates with exact gradients"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<Algorithm>() {
+  return "tuner algorithm";
+}
+
+template <>
+const std::vector<VocabularyEntry<PlantType>>& VocabularyTable<PlantType>() {
+  static const std::vector<VocabularyEntry<PlantType>> t = {
+      {PlantType::kQuarterCar, "quarter_car", "two-mass quarter car with an actuator (paper's tractor model)"},
+      {PlantType::kStateSpace, "state_space", "any linear plant as A, B, C, D (continuous or discrete)"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<PlantType>() {
+  return "plant type";
+}
+
+template <>
+const std::vector<VocabularyEntry<Metric>>& VocabularyTable<Metric>() {
+  static const std::vector<VocabularyEntry<Metric>> t = {
+      {Metric::kSettlingTime, "settling_time_s", "per output: last entry into the band of 2 % of the peak deviation [s]"},
+      {Metric::kSettlingTimeStepRelative, "settling_time_step_relative_s",
+       "per output: last entry into the band of 2 % of |y_final - y_initial| (MATLAB stepinfo) [s]"},
+      {Metric::kSettlingTimeAbsolute, "settling_time_absolute_s", "per output: last entry into the absolute band [s]"},
+      {Metric::kOvershootPercent, "overshoot_percent", "per output: (max - y_final) / |y_final - y_initial| x 100 (undefined for y_final = 0)"},
+      {Metric::kReboundPercent, "rebound_percent", "per output: largest excursion opposite to the first peak, in % of it"},
+      {Metric::kPeak, "peak", "per output: max |y|"},
+      {Metric::kPeakOverInput, "peak_over_input", "per output: max |y| / max |input|"},
+      {Metric::kRms, "rms", "per output: root mean square over the horizon"},
+      {Metric::kPeakControl, "peak_control_N", "per scenario: max |u| over the actuators [N]"},
+      {Metric::kRmsControl, "rms_control_N", "per scenario: rms of u, largest actuator [N]"},
+      {Metric::kRmsBodyAcceleration, "rms_body_acceleration", "per scenario: rms of the body acceleration [m/s^2]"},
+      {Metric::kComfortAw, "comfort_aw", "per scenario: ISO 2631-1 Wk-weighted rms acceleration a_w [m/s^2]"},
+      {Metric::kComfortVdv, "comfort_vdv", "per scenario: ISO 2631-1 vibration dose value [m/s^1.75]"},
+      {Metric::kComfortMtvv, "comfort_mtvv", "per scenario: ISO 2631-1 maximum transient vibration value [m/s^2]"},
+      {Metric::kMaxSuspensionTravel, "max_suspension_travel_m", "per scenario: max |suspension deflection| [m]"},
+      {Metric::kMaxTyreLoadRatio, "max_tyre_load_ratio", "per scenario: max |dynamic tyre force| / static load"},
+      {Metric::kStationaryComfortAw, "stationary_comfort_aw",
+       "per ISO 8608 scenario: a_w from the Lyapunov equation (no simulation) [m/s^2]"},
+      {Metric::kSpectralAbscissa, "spectral_abscissa", "per design: largest real part of the closed-loop poles [1/s]"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<Metric>() {
+  return "metric";
+}
+
+MetricTraits Traits(Metric m) {
+  MetricTraits t;
+  switch (m) {
+    case Metric::kSettlingTime:
+    case Metric::kSettlingTimeStepRelative:
+    case Metric::kSettlingTimeAbsolute:
+    case Metric::kOvershootPercent:
+    case Metric::kReboundPercent:
+    case Metric::kPeak:
+    case Metric::kPeakOverInput: break;
+    case Metric::kRms: t.reads_rms = true; break;
+    case Metric::kPeakControl: t.scope = MetricScope::kScenario; t.reads_control = true; break;
+    case Metric::kRmsControl: t.scope = MetricScope::kScenario; t.reads_control = true; t.reads_rms = true; break;
+    case Metric::kRmsBodyAcceleration:
+      t.scope = MetricScope::kScenario;
+      t.role = MetricRole::kBodyAcceleration;
+      t.reads_rms = true;
+      break;
+    case Metric::kComfortAw:
+    case Metric::kComfortVdv:
+    case Metric::kComfortMtvv:
+      t.scope = MetricScope::kScenario;
+      t.role = MetricRole::kBodyAcceleration;
+      t.reads_comfort = true;
+      break;
+    case Metric::kMaxSuspensionTravel: t.scope = MetricScope::kScenario; t.role = MetricRole::kSuspensionDeflection; break;
+    case Metric::kMaxTyreLoadRatio: t.scope = MetricScope::kScenario; t.role = MetricRole::kDynamicTyreForce; break;
+    case Metric::kStationaryComfortAw:
+      t.scope = MetricScope::kScenario;
+      t.role = MetricRole::kBodyAcceleration;
+      t.needs_simulation = false;
+      t.needs_random_road = true;
+      break;
+    case Metric::kSpectralAbscissa: t.scope = MetricScope::kDesign; t.needs_simulation = false; break;
+  }
+  return t;
+}
+
+AlgorithmTraits Traits(Algorithm a) {
+  AlgorithmTraits t;
+  switch (a) {
+    case Algorithm::kLnCobyla: t.native_constraints = true; t.local_subsidiary = true; break;
+    case Algorithm::kLnBobyqa: t.local_subsidiary = true; break;
+    case Algorithm::kLnSbplx: t.local_subsidiary = true; break;
+    case Algorithm::kLnNelderMead: t.local_subsidiary = true; break;
+    case Algorithm::kGnCrs2Lm: t.global = true; t.stochastic = true; break;
+    case Algorithm::kGnIsres: t.global = true; t.stochastic = true; t.native_constraints = true; break;
+    case Algorithm::kGnDirectL: t.global = true; break;
+    case Algorithm::kGnEsch: t.global = true; t.stochastic = true; break;
+    case Algorithm::kGMlslLds: t.global = true; break;  // Sobol points: deterministic
+    case Algorithm::kGtNelderMead: break;
+    case Algorithm::kIpopt: t.native_constraints = true; break;
+  }
+  return t;
+}
+
+std::vector<Algorithm> AllAlgorithms() {
+  std::vector<Algorithm> out;
+  for (const auto& e : VocabularyTable<Algorithm>()) out.push_back(e.value);
+  return out;
+}
+
+}  // namespace gaintune

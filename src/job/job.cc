@@ -1,0 +1,730 @@
+#include "gaintune/job/job.h"
+
+#include <chrono>
+#include <cmath>
+#include <complex>
+#include <iomanip>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "gaintune/bench/bench_report.h"
+#include "gaintune/bench/method_bench.h"
+#include "gaintune/bench/micro.h"
+#include "gaintune/core/designs.h"
+#include "gaintune/export/c_codegen.h"
+#include "gaintune/export/sampled_loop.h"
+#include "gaintune/io/plots.h"
+#include "gaintune/io/report.h"
+#include "gaintune/tune/objective.h"
+
+namespace gaintune {
+
+template <>
+const std::vector<VocabularyEntry<job::JobKind>>& VocabularyTable<job::JobKind>() {
+  static const std::vector<VocabularyEntry<job::JobKind>> t = {
+      {job::JobKind::kSimulate, "simulate", "closed-form designs on every scenario: simulation.json, CSV, plots"},
+      {job::JobKind::kTune, "tune", "closed-form designs and tuners, requirements checked: result.json, CSV, plots"},
+      {job::JobKind::kBench, "bench", "tuning methods under one budget, kernels timed: bench.json, bench.md"},
+      {job::JobKind::kExport, "export", "one design as C99 firmware with test vectors"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<job::JobKind>() {
+  return "command";
+}
+template <>
+const std::vector<VocabularyEntry<job::JobStatus>>& VocabularyTable<job::JobStatus>() {
+  static const std::vector<VocabularyEntry<job::JobStatus>> t = {
+      {job::JobStatus::kSucceeded, "succeeded", "finished; its artifacts are written"},
+      {job::JobStatus::kCancelled, "cancelled", "stopped by a cancel; nothing written (or a checkpoint)"},
+      {job::JobStatus::kCheckFailed, "check_failed", "export --strict: the sampled loop failed its check"},
+      {job::JobStatus::kFailed, "failed", "a failure after the start; the message says what"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<job::JobStatus>() {
+  return "job status";
+}
+template <>
+const std::vector<VocabularyEntry<job::EventKind>>& VocabularyTable<job::EventKind>() {
+  static const std::vector<VocabularyEntry<job::EventKind>> t = {
+      {job::EventKind::kJobStarted, "job_started", "the job began"},
+      {job::EventKind::kDesignStarted, "design_started", "a design began (computed, tuned or exported)"},
+      {job::EventKind::kTunerProgress, "tuner_progress", "a tuner's evaluations so far and its best objective"},
+      {job::EventKind::kDesignFinished, "design_finished", "a design is done: objective and feasibility"},
+      {job::EventKind::kArtifactsWritten, "artifacts_written", "the job's files were committed"},
+      {job::EventKind::kJobFinished, "job_finished", "the job ended: succeeded, cancelled or check_failed"},
+      {job::EventKind::kJobFailed, "job_failed", "the job failed after it started"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<job::EventKind>() {
+  return "event kind";
+}
+
+namespace job {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Sequence numbers, times and the rate limit of tuner progress.
+class Emitter {
+ public:
+  explicit Emitter(const ProgressSink& sink) : sink_(sink), t0_(Clock::now()) {}
+  void Emit(Event e) {
+    e.sequence = ++count_;
+    e.time_s = Seconds();
+    if (sink_) sink_(e);
+  }
+  void Progress(const std::string& design, const tune::TuneResult& r, long budget) {
+    const double now = Seconds();
+    if (have_progress_ && now - last_progress_ < kMinProgressInterval_s) return;
+    have_progress_ = true;
+    last_progress_ = now;
+    Event e;
+    e.kind = EventKind::kTunerProgress;
+    e.design = design;
+    e.evaluations = r.evaluations;
+    e.budget = budget;
+    e.best_objective = r.value.objective;
+    e.feasible = r.feasible;
+    Emit(std::move(e));
+  }
+  long count() const { return count_; }
+  double Seconds() const { return std::chrono::duration<double>(Clock::now() - t0_).count(); }
+
+ private:
+  const ProgressSink& sink_;
+  Clock::time_point t0_;
+  long count_ = 0;
+  bool have_progress_ = false;
+  double last_progress_ = 0;
+};
+
+Event DesignEvent(EventKind kind, const std::string& design) {
+  Event e;
+  e.kind = kind;
+  e.design = design;
+  return e;
+}
+
+// A closed-form design, with a refused one (std::invalid_argument) turned into JobInputError
+// naming the file, the design's JSON path (and its field: R, Q, N, poles, when the message is
+// about one) and the rule, e.g. "p.json/designs/1/R: design lqr: ContinuousLqr: R is not ...".
+DesignOutcome ComputeOrRefuse(const Problem& pr, const DesignSpec& d) {
+  try {
+    return ComputeDesign(pr, d);
+  } catch (const std::invalid_argument& e) {
+    std::string path;
+    const auto i = &d - pr.designs.data();
+    if (i >= 0 && static_cast<size_t>(i) < pr.designs.size()) {
+      path = "/designs/" + std::to_string(i);
+      const std::string msg = e.what();
+      const std::string head = "design " + d.name + ": ";
+      std::string rest = msg.rfind(head, 0) == 0 ? msg.substr(head.size()) : msg;
+      const auto colon = rest.find(": ");
+      if (colon != std::string::npos && rest.substr(0, colon).find(' ') == std::string::npos)
+        rest = rest.substr(colon + 2);  // after "ContinuousLqr: ", "DiscreteLqr: ", "PlacePoles: "
+      if (d.method == DesignMethod::kPlace) path += "/poles";
+      else if (rest.rfind("R ", 0) == 0) path += "/R";
+      else if (rest.rfind("Q ", 0) == 0 || rest.rfind("[Q N; N' R]", 0) == 0) path += "/Q";
+      else if (rest.rfind("N ", 0) == 0) path += "/N";
+    }
+    throw JobInputError(pr.source_path + path + ": " + e.what(), path);
+  }
+}
+
+std::vector<const DesignSpec*> Select(const Problem& pr, const std::vector<std::string>& names) {
+  std::vector<const DesignSpec*> out;
+  if (names.empty()) {
+    for (const auto& d : pr.designs) out.push_back(&d);
+    return out;
+  }
+  for (const auto& n : names) {
+    const auto* d = pr.FindDesign(n);
+    if (!d) {
+      std::string list;
+      for (const auto& x : pr.designs) list += (list.empty() ? "" : ", ") + x.name;
+      throw JobInputError("--design " + n + ": no such design in the problem (designs: " + list + ")", "/designs");
+    }
+    out.push_back(d);
+  }
+  return out;
+}
+
+RequirementsReport Report(const tune::Objective& obj, const tune::CandidateValue& v) {
+  RequirementsReport r;
+  r.objective = v.objective;
+  r.feasible = v.feasible;
+  r.term_labels = obj.TermLabels();
+  r.term_values = v.term_values;
+  r.constraint_labels = obj.ConstraintLabels();
+  r.constraint_values = v.constraint_values;
+  r.constraint_bounds = v.constraint_bounds;
+  for (double viol : v.violations) r.constraint_holds.push_back(viol <= tune::kConstraintTolerance);
+  return r;
+}
+
+TuningReport TuningReportOf(const tune::TuneResult& r, const TuneSpec& t) {
+  TuningReport rep;
+  rep.algorithm = r.algorithm;
+  rep.status = r.status;
+  rep.start = t.start;
+  rep.ok = r.ok;
+  rep.interrupted = r.interrupted;
+  rep.evaluations = r.evaluations;
+  rep.simulations = r.simulations;
+  rep.wall_time_s = r.wall_time_s;
+  rep.starts = r.starts;
+  rep.seed = t.seed;
+  rep.max_evaluations = t.max_evaluations;
+  rep.engines = r.engines_used;
+  for (const auto& h : r.history) {
+    rep.history_evaluations.push_back(h.evaluation);
+    rep.history_best_objective.push_back(h.best_objective);
+    rep.history_feasible.push_back(h.feasible);
+  }
+  rep.checkpoint_x = r.best_x;
+  rep.checkpoint_start_index = r.start_index;
+  rep.best_objective = r.value.objective;
+  rep.feasible = r.feasible;
+  if (r.resumed_from) {
+    rep.resumed_from_evaluations = r.resumed_from->evaluations;
+    rep.resumed_from_objective = r.resumed_from->best_objective;
+  }
+  return rep;
+}
+
+std::string RequirementsTable(const std::vector<DesignResult>& designs) {
+  std::ostringstream os;
+  for (const auto& d : designs) {
+    if (!d.requirements) continue;
+    const auto& r = *d.requirements;
+    os << "requirements " << std::left << std::setw(14) << d.name << std::right << " objective "
+       << std::setw(10) << std::setprecision(5) << r.objective << (r.feasible ? "  feasible" : "  INFEASIBLE");
+    for (size_t i = 0; i < r.constraint_labels.size(); ++i)
+      if (!r.constraint_holds[i])
+        os << "\n    violated: " << r.constraint_labels[i] << " = " << r.constraint_values[i] << " > "
+           << r.constraint_bounds[i];
+    if (d.tuning)
+      os << "\n    " << d.tuning->algorithm << " from " << d.tuning->start << ": " << d.tuning->status << ", "
+         << d.tuning->evaluations << " evaluations, " << d.tuning->simulations << " simulations, "
+         << std::setprecision(3) << d.tuning->wall_time_s << " s"
+         << (d.tuning->resumed_from_evaluations
+                 ? " (resumed from a checkpoint at " + std::to_string(*d.tuning->resumed_from_evaluations) + " evaluations)"
+                 : std::string());
+    os << "\n";
+  }
+  return os.str();
+}
+
+// Everything a job runs between its checks and its result; the sink has begun.
+struct Context {
+  const Problem& pr;
+  const JobSpec& spec;
+  io::OutputSink& sink;
+  Emitter& emit;
+  const CancellationToken& cancel;
+  JobResult& result;
+};
+
+// Commits the set and reports it.
+void Commit(Context& c) {
+  c.result.artifacts = c.sink.Commit();
+  Event e;
+  e.kind = EventKind::kArtifactsWritten;
+  e.artifacts = c.result.artifacts;
+  c.emit.Emit(std::move(e));
+}
+
+// ---- simulate ---------------------------------------------------------------------------------
+struct SimulatePlan {
+  std::vector<const DesignSpec*> designs;
+  std::vector<DesignOutcome> outcomes;
+};
+
+SimulatePlan PlanSimulate(const Problem& pr, const JobSpec& spec, std::vector<std::string>* notes) {
+  SimulatePlan plan;
+  auto designs = Select(pr, spec.designs);
+  if (spec.designs.empty()) {
+    // Tuned designs come from a tune job; simulate all the others.
+    std::vector<const DesignSpec*> closed;
+    for (const auto* d : designs)
+      if (d->method != DesignMethod::kTune) closed.push_back(d);
+    if (closed.size() != designs.size())
+      notes->push_back("(tuner designs are computed by 'gaintune tune'; simulating the " +
+                       std::to_string(closed.size()) + " closed-form designs)");
+    designs = closed;
+  }
+  for (const auto* d : designs)
+    if (d->method == DesignMethod::kTune)
+      throw JobInputError("design " + d->name + " is tuned by optimisation: run 'gaintune tune'");
+  for (const auto* d : designs) plan.outcomes.push_back(ComputeOrRefuse(pr, *d));
+  plan.designs = designs;
+  return plan;
+}
+
+void RunSimulate(Context& c, const SimulatePlan& plan) {
+  EvaluationOptions opt;
+  opt.keep_trajectories = true;
+  opt.cross_check = c.pr.cross_check;
+  Evaluator ev(c.pr);
+  for (size_t i = 0; i < plan.designs.size(); ++i) {
+    if (c.cancel.cancelled()) return;
+    const auto* d = plan.designs[i];
+    c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
+    auto r = ev.Evaluate(d->name, std::string(ToString(d->method)), plan.outcomes[i].K, opt);
+    r.description = d->description;
+    if (d->method != DesignMethod::kGiven) r.outcome = plan.outcomes[i];
+    Event e = DesignEvent(EventKind::kDesignFinished, d->name);
+    e.feasible = r.error.empty() && r.poles.stable;
+    c.emit.Emit(std::move(e));
+    c.result.designs.push_back(std::move(r));
+  }
+  if (c.cancel.cancelled()) return;
+  io::RunInfo info;
+  info.command = "simulate";
+  const auto files = io::WriteRunOutputs(c.pr, c.result.designs, info, c.sink, "simulation.json",
+                                         [&]() { return c.cancel.cancelled(); });
+  c.result.document_name = "simulation.json";
+  c.result.warnings = files.warnings;
+  c.result.report = io::SummaryTable(c.pr, c.result.designs);
+}
+
+// ---- tune -------------------------------------------------------------------------------------
+struct TunePlan {
+  std::vector<const DesignSpec*> designs;
+  std::map<std::string, DesignOutcome> closed;
+  std::unique_ptr<tune::Objective> objective;
+};
+
+TunePlan PlanTune(const Problem& pr, const JobSpec& spec) {
+  TunePlan plan;
+  plan.designs = Select(pr, spec.designs);
+  // Closed-form designs first (tuners start from them).
+  for (const auto& d : pr.designs)
+    if (d.method != DesignMethod::kTune) plan.closed[d.name] = ComputeOrRefuse(pr, d);
+  if (!pr.requirements.objective.empty()) {
+    try {
+      plan.objective = std::make_unique<tune::Objective>(pr);
+    } catch (const std::invalid_argument& e) {
+      throw JobInputError(pr.source_path + ": " + e.what(), "/requirements");
+    }
+  }
+  for (const auto* d : plan.designs)
+    if (d->method == DesignMethod::kTune && !plan.objective)
+      throw JobInputError(pr.source_path + ": design " + d->name + " is a tuner and needs /requirements/objective",
+                          "/requirements/objective");
+  for (const auto& [name, ck] : spec.resume) {
+    const auto* d = pr.FindDesign(name);
+    if (!d || d->method != DesignMethod::kTune)
+      throw JobInputError("resume: " + name + " is not a tuner design of the problem");
+    if (ck.seed != d->tune->seed)
+      throw JobInputError("resume: design " + name + ": the checkpoint's seed " + std::to_string(ck.seed) +
+                          " differs from the design's " + std::to_string(d->tune->seed));
+  }
+  return plan;
+}
+
+void RunTune(Context& c, TunePlan& plan) {
+  const Problem& pr = c.pr;
+  std::vector<std::pair<const DesignSpec*, Eigen::MatrixXd>> gains;
+  std::map<std::string, TuningReport> tuning;
+  bool interrupted = false;
+  for (const auto* d : plan.designs) {
+    if (d->method != DesignMethod::kTune) {
+      gains.emplace_back(d, plan.closed[d->name].K);
+      continue;
+    }
+    if (interrupted) break;
+    const auto& t = *d->tune;
+    const Eigen::MatrixXd K0 = t.start == "given" ? t.start_K : plan.closed[t.start].K;
+    c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
+    const tune::ProgressFn progress = [&](const tune::TuneResult& r) { c.emit.Progress(d->name, r, t.max_evaluations); };
+    const auto it = c.spec.resume.find(d->name);
+    const tune::TuneResult r = tune::RunTuner(*plan.objective, t, K0, progress, c.cancel.flag(),
+                                              it == c.spec.resume.end() ? nullptr : &it->second);
+    tuning[d->name] = TuningReportOf(r, t);
+    c.result.checkpoints[d->name] = r.Checkpoint(t.seed);
+    gains.emplace_back(d, r.K);
+    Event e = DesignEvent(EventKind::kDesignFinished, d->name);
+    e.evaluations = r.evaluations;
+    e.budget = t.max_evaluations;
+    e.best_objective = r.value.objective;
+    e.feasible = r.feasible;
+    e.status = r.status;
+    c.emit.Emit(std::move(e));
+    if (r.interrupted || c.cancel.cancelled()) {
+      interrupted = true;
+      std::ostringstream os;
+      os << "interrupted: design " << d->name << " stopped after " << r.evaluations << " evaluations ("
+         << r.wall_time_s << " s), best objective " << r.value.objective;
+      c.result.message = os.str();
+    }
+  }
+  if (interrupted && !c.spec.checkpoint) return;
+  // In checkpoint mode the cancel that stopped the tuners has been honoured; the rest runs.
+  auto cancelled = [&]() { return !interrupted && c.cancel.cancelled(); };
+  EvaluationOptions opt;
+  opt.keep_trajectories = true;
+  opt.cross_check = pr.cross_check;
+  Evaluator ev(pr);
+  for (const auto& [d, K] : gains) {
+    if (cancelled()) return;
+    auto r = ev.Evaluate(d->name, std::string(ToString(d->method)), K, opt);
+    r.description = d->description;
+    if (d->method != DesignMethod::kGiven && d->method != DesignMethod::kTune) r.outcome = plan.closed[d->name];
+    if (plan.objective) r.requirements = Report(*plan.objective, plan.objective->Evaluate(K));
+    if (tuning.count(d->name)) r.tuning = tuning[d->name];
+    c.result.designs.push_back(std::move(r));
+  }
+  io::RunInfo info;
+  info.command = interrupted ? "tune (interrupted, checkpoint)" : "tune";
+  auto files = io::WriteRunOutputs(pr, c.result.designs, info, c.sink, "result.json", cancelled);
+  // Convergence of every tuner: best objective against evaluations.
+  io::Panel panel;
+  panel.ylabel = "best objective";
+  panel.log_y = true;
+  for (const auto& r : c.result.designs) {
+    if (!r.tuning || r.tuning->history_evaluations.empty()) continue;
+    io::Curve curve;
+    curve.label = r.name + " (" + r.tuning->algorithm + ")";
+    const size_t n = r.tuning->history_evaluations.size();
+    curve.x.resize(static_cast<Eigen::Index>(n));
+    curve.y.resize(static_cast<Eigen::Index>(n));
+    for (size_t i = 0; i < n; ++i) {
+      curve.x(i) = static_cast<double>(r.tuning->history_evaluations[i]);
+      const double f = r.tuning->history_best_objective[i];
+      curve.y(i) = r.tuning->history_feasible[i] && f > 0 ? f : NAN;
+    }
+    panel.curves.push_back(std::move(curve));
+  }
+  if (!panel.curves.empty() && io::PlottingAvailable() && !cancelled()) {
+    const std::string err = io::PutPlot(c.sink, "plots/convergence.png",
+                                        pr.name + ": tuner convergence (feasible points)", "evaluations", {panel}, 1,
+                                        1000, 600);
+    if (err.empty()) files.written.push_back("plots/convergence.png");
+    else files.warnings.push_back(err);
+  }
+  c.result.document_name = "result.json";
+  c.result.warnings = files.warnings;
+  c.result.report = io::SummaryTable(pr, c.result.designs) + RequirementsTable(c.result.designs);
+}
+
+// ---- bench ------------------------------------------------------------------------------------
+bench::MethodBenchOptions BenchOptions(const Problem& pr, const JobSpec& spec) {
+  const auto& b = spec.bench;
+  if (b.seeds < 1 || b.seeds > 100)
+    throw JobInputError("bench: seeds = " + std::to_string(b.seeds) + ": must be in 1..100", "/options/seeds");
+  if (b.budget < 1 || b.budget > 1000000)
+    throw JobInputError("bench: budget = " + std::to_string(b.budget) + ": must be in 1..1000000", "/options/budget");
+  if (b.micro_repetitions < 1 || b.micro_repetitions > 1000)
+    throw JobInputError("bench: micro_repetitions = " + std::to_string(b.micro_repetitions) + ": must be in 1..1000",
+                        "/options/micro_repetitions");
+  if (pr.requirements.objective.empty())
+    throw JobInputError(pr.source_path + ": bench: problem '" + pr.name +
+                            "' has no requirements/objective to compare methods on",
+                        "/requirements/objective");
+  if (!b.start.empty()) {
+    const auto* d = pr.FindDesign(b.start);
+    if (!d || d->method == DesignMethod::kTune)
+      throw JobInputError("bench: start design '" + b.start + "' must be a closed-form design of the problem",
+                          "/options/start");
+  }
+  bench::MethodBenchOptions o;
+  o.methods = b.methods;
+  o.seeds = b.seeds;
+  o.budget = b.budget;
+  o.start = b.start;
+  return o;
+}
+
+void RunBench(Context& c, bench::MethodBenchOptions o) {
+  const auto& b = c.spec.bench;
+  std::string current;
+  o.progress = [&](Algorithm m, std::uint64_t seed, const tune::TuneResult& r) {
+    const std::string name = std::string(ToString(m)) + " seed " + std::to_string(seed);
+    if (name != current) {
+      current = name;
+      c.emit.Emit(DesignEvent(EventKind::kDesignStarted, name));
+    }
+    c.emit.Progress(name, r, c.spec.bench.budget);
+  };
+  o.stop = c.cancel.flag();
+  bench::MethodBenchResult r;
+  try {
+    r = bench::RunMethodBench(c.pr, o);
+  } catch (const std::invalid_argument& e) {
+    if (c.cancel.cancelled()) return;
+    throw;
+  }
+  std::vector<bench::MicroResult> micro;
+  std::string micro_note;
+  if (b.micro && !c.cancel.cancelled()) {
+    try {
+      bench::MicroOptions mo;
+      mo.repetitions = b.micro_repetitions;
+      if (!c.pr.FindDesign(mo.design)) mo.design = "";
+      if (!c.pr.FindScenario(mo.scenario)) mo.scenario = "";
+      micro = bench::RunMicroBenchmarks(c.pr, mo);
+    } catch (const std::invalid_argument& e) {
+      micro_note = std::string("micro-benchmarks not run: ") + e.what();
+    }
+  }
+  if (c.cancel.cancelled()) return;
+  const std::string json = bench::BenchJson(c.pr, o, r, micro, micro_note);
+  const std::string md = bench::BenchMarkdown(c.pr, o, r, micro, micro_note, b.micro_repetitions);
+  c.sink.Put("bench.json", json);
+  c.sink.Put("bench.md", md);
+  if (io::PlottingAvailable()) {
+    const std::string err = io::PutPlot(c.sink, "plots/convergence.png",
+                                        c.pr.name + ": best objective against evaluations (median run)",
+                                        "evaluations", {bench::BenchConvergencePanel(r)}, 1, 1100, 650);
+    if (!err.empty()) c.result.warnings.push_back(err);
+  }
+  c.result.document_name = "bench.json";
+  c.result.report = md;
+}
+
+// ---- export -----------------------------------------------------------------------------------
+struct ExportPlan {
+  exporting::DiscreteController controller;
+  const Scenario* scenario = nullptr;
+  Eigen::MatrixXd K;
+  exporting::CodegenOptions codegen;
+};
+
+std::string Num(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+ExportPlan PlanExport(const Problem& pr, const JobSpec& spec) {
+  const auto& x = spec.export_options;
+  if (x.target != "c") throw JobInputError("--target " + x.target + ": only 'c' is supported", "/options/target");
+  if (!(x.sample_time_s > 0) || !std::isfinite(x.sample_time_s))
+    throw JobInputError("--sample-time " + Num(x.sample_time_s) + ": must be > 0 [s]", "/options/sample_time_s");
+  if (x.max_vector_samples <= 0)
+    throw JobInputError("--max-vector-samples must be > 0", "/options/max_vector_samples");
+  if (x.design.empty()) throw JobInputError("export: the design to export is required", "/options/design");
+  ExportPlan plan;
+  if (x.K) {
+    plan.K = *x.K;
+  } else {
+    const auto* d = pr.FindDesign(x.design);
+    if (!d) {
+      std::string list;
+      for (const auto& y : pr.designs) list += (list.empty() ? "" : ", ") + y.name;
+      throw JobInputError("--design " + x.design + ": no such design in the problem (designs: " + list + ")",
+                          "/options/design");
+    }
+    if (d->method == DesignMethod::kTune)
+      throw JobInputError("--design " + x.design + ": a tuned design's gain comes from a tune result; export that result",
+                          "/options/design");
+    plan.K = ComputeOrRefuse(pr, *d).K;
+  }
+  exporting::DiscreteControllerOptions dopt;
+  dopt.observer = x.observer;
+  dopt.sample_time_s = x.sample_time_s;
+  dopt.measured_outputs = x.measure;
+  dopt.observer_speed = x.observer_speed;
+  plan.codegen.fixed_point = x.fixed_point;
+  plan.codegen.prefix = x.prefix;
+  plan.codegen.max_vector_samples = x.max_vector_samples;
+  try {
+    dopt.Validate();
+    plan.scenario = &exporting::ChooseScenario(pr, x.scenario, x.sample_time_s);
+    plan.controller = exporting::MakeDiscreteController(pr, x.design, plan.K, dopt);
+  } catch (const std::invalid_argument& e) {
+    throw JobInputError(e.what());
+  }
+  return plan;
+}
+
+void RunExport(Context& c, const ExportPlan& plan) {
+  const auto& x = c.spec.export_options;
+  const auto& ctl = plan.controller;
+  c.emit.Emit(DesignEvent(EventKind::kDesignStarted, x.design));
+  const exporting::SampledTrajectory tr = exporting::SimulateSampled(c.pr, ctl, *plan.scenario, {});
+  const exporting::SampledCheck check = exporting::CheckSampledLoop(c.pr, ctl, plan.K, *plan.scenario, tr, {});
+  exporting::FirmwareExport fw;
+  try {
+    fw = exporting::GenerateFirmware(c.pr, ctl, tr, check, plan.codegen);
+  } catch (const std::invalid_argument& e) {
+    throw JobInputError(e.what());
+  }
+  std::ostringstream os;
+  os << "design " << x.design << " at Ts = " << Num(x.sample_time_s) << " s, observer " << exporting::ToString(x.observer)
+     << ", scenario " << plan.scenario->name << "\n"
+     << "  sampled closed loop: spectral radius " << Num(check.poles.spectral_radius)
+     << ", fastest continuous pole |s| Ts = " << Num(check.pole_sample_product) << "\n";
+  if (ctl.has_observer()) {
+    os << "  observer poles (s = ln z / Ts):";
+    for (const auto& z : ctl.observer_poles) {
+      const std::complex<double> sp = std::log(z) / ctl.sample_time_s;
+      os << " " << Num(sp.real()) << (sp.imag() >= 0 ? "+" : "") << Num(sp.imag()) << "i";
+    }
+    os << "\n";
+  }
+  for (const auto& m : check.metrics)
+    os << "  " << m.name << ": continuous " << Num(m.continuous) << ", sampled " << Num(m.sampled)
+       << (m.ok ? "" : "  <-- worse") << "\n";
+  if (fw.fixed.format != exporting::FixedPointFormat::kNone) {
+    os << "  fixed point " << exporting::ToString(fw.fixed.format) << ": bound on |u_fixed - u_double|";
+    for (int i = 0; i < fw.fixed.error_bound.size(); ++i) os << " " << Num(fw.fixed.error_bound(i)) << " N";
+    os << "\n";
+  }
+  c.result.report = os.str();
+  c.result.warnings = check.warnings;
+  for (const auto& w : fw.warnings) c.result.warnings.push_back(w);
+  Event done = DesignEvent(EventKind::kDesignFinished, x.design);
+  done.feasible = check.ok();
+  c.emit.Emit(std::move(done));
+  if (x.strict && !check.ok()) {
+    c.result.status = JobStatus::kCheckFailed;
+    c.result.message = "--strict: the sampled loop fails " + std::to_string(check.warnings.size()) +
+                       " check(s); nothing written";
+    return;
+  }
+  if (c.cancel.cancelled()) return;
+  for (const auto& [name, content] : fw.files) {
+    c.sink.Put(name, content);
+    if (name.size() > 5 && name.compare(name.size() - 5, 5, ".json") == 0) {
+      c.result.document_name = name;
+      c.result.document = content;
+    }
+  }
+  std::ostringstream tail;
+  tail << fw.files.size() << " files (" << fw.prefix << ".h, .c, _vectors.h, _test_main.c, .json; " << fw.vector_samples
+       << " vector samples)";
+  c.result.message = tail.str();
+}
+
+}  // namespace
+
+JobResult RunJob(const Problem& pr, const JobSpec& spec, io::OutputSink& sink, const ProgressSink& progress,
+                 const CancellationToken& cancel) {
+  JobResult result;
+  Emitter emit(progress);
+  // Checks: everything that is bad input, before any work and before anything is written.
+  std::vector<std::string> notes;
+  SimulatePlan sim_plan;
+  TunePlan tune_plan;
+  bench::MethodBenchOptions bench_options;
+  ExportPlan export_plan;
+  switch (spec.kind) {
+    case JobKind::kSimulate: sim_plan = PlanSimulate(pr, spec, &notes); break;
+    case JobKind::kTune: tune_plan = PlanTune(pr, spec); break;
+    case JobKind::kBench: bench_options = BenchOptions(pr, spec); break;
+    case JobKind::kExport: export_plan = PlanExport(pr, spec); break;
+  }
+  try {
+    sink.Begin();
+  } catch (const io::OutputError& e) {
+    throw JobInputError(e.what(), "--out");
+  }
+  Event started;
+  started.kind = EventKind::kJobStarted;
+  started.message = std::string(ToString(spec.kind)) + " " + pr.name;
+  emit.Emit(std::move(started));
+  Context c{pr, spec, sink, emit, cancel, result};
+  try {
+    switch (spec.kind) {
+      case JobKind::kSimulate: RunSimulate(c, sim_plan); break;
+      case JobKind::kTune: RunTune(c, tune_plan); break;
+      case JobKind::kBench: RunBench(c, bench_options); break;
+      case JobKind::kExport: RunExport(c, export_plan); break;
+    }
+    const bool checkpointed = spec.kind == JobKind::kTune && spec.checkpoint && !result.document_name.empty();
+    if (result.status == JobStatus::kSucceeded && cancel.cancelled() && !checkpointed) {
+      sink.Abort();
+      result.status = JobStatus::kCancelled;
+      if (result.message.empty()) result.message = "cancelled";
+      result.designs.clear();
+      result.document_name.clear();
+    } else if (result.status != JobStatus::kSucceeded) {
+      sink.Abort();
+    } else {
+      Commit(c);
+      if (cancel.cancelled()) result.status = JobStatus::kCancelled;  // a checkpoint was written
+      if (result.document.empty() && !result.document_name.empty()) {
+        if (auto* mem = dynamic_cast<io::MemorySink*>(&sink)) {
+          auto it = mem->files().find(result.document_name);
+          if (it != mem->files().end()) result.document = it->second;
+        }
+      }
+    }
+  } catch (const JobInputError&) {
+    sink.Abort();
+    throw;
+  } catch (const io::WriteCancelled&) {
+    sink.Abort();
+    result.status = JobStatus::kCancelled;
+    result.message = "cancelled while writing; nothing written";
+    result.document_name.clear();
+  } catch (const std::exception& e) {
+    sink.Abort();
+    result.status = JobStatus::kFailed;
+    result.message = e.what();
+    result.document_name.clear();
+  }
+  for (const auto& n : notes) result.warnings.insert(result.warnings.begin(), n);
+  Event end;
+  end.kind = result.status == JobStatus::kFailed ? EventKind::kJobFailed : EventKind::kJobFinished;
+  end.status = std::string(ToString(result.status));
+  end.message = result.message;
+  emit.Emit(std::move(end));
+  result.events = emit.count();
+  return result;
+}
+
+void CheckDesigns(const Problem& pr) {
+  for (const auto& d : pr.designs)
+    if (d.method != DesignMethod::kTune) ComputeOrRefuse(pr, d);
+}
+
+std::map<std::string, tune::TunerCheckpoint> CheckpointsOfResult(const std::string& text) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw JobInputError(std::string("resume: not JSON: ") + e.what());
+  }
+  std::map<std::string, tune::TunerCheckpoint> out;
+  if (!j.is_object() || !j.contains("designs") || !j["designs"].is_array())
+    throw JobInputError("resume: /designs: is required (not a gaintune result file?)", "/designs");
+  for (size_t i = 0; i < j["designs"].size(); ++i) {
+    const auto& d = j["designs"][i];
+    const std::string at = "/designs/" + std::to_string(i) + "/tuning/checkpoint";
+    if (!d.is_object() || !d.contains("tuning") || !d["tuning"].is_object() || !d["tuning"].contains("checkpoint"))
+      continue;
+    const auto& ck = d["tuning"]["checkpoint"];
+    try {
+      tune::TunerCheckpoint c;
+      c.x = ck.at("x").get<std::vector<double>>();
+      c.evaluations = ck.at("evaluations").get<long>();
+      c.wall_time_s = ck.at("wall_time_s").get<double>();
+      c.start_index = ck.at("start_index").get<int>();
+      c.seed = ck.at("seed").get<std::uint64_t>();
+      c.best_objective = ck.at("objective").is_number() ? ck.at("objective").get<double>() : NAN;
+      c.feasible = ck.at("feasible").get<bool>();
+      if (c.evaluations < 0 || c.start_index < 0 || !(c.wall_time_s >= 0))
+        throw JobInputError("resume: " + at + ": evaluations, start_index and wall_time_s must be >= 0", at);
+      for (double v : c.x)
+        if (!std::isfinite(v)) throw JobInputError("resume: " + at + "/x: must be finite numbers", at + "/x");
+      out[d.at("name").get<std::string>()] = c;
+    } catch (const nlohmann::json::exception& e) {
+      throw JobInputError("resume: " + at + ": " + e.what(), at);
+    }
+  }
+  return out;
+}
+
+}  // namespace job
+}  // namespace gaintune
