@@ -82,6 +82,7 @@ struct Ctx {
   const DiscreteController& c;
   const SampledCheck& check;
   const FixedPointDesign& fx;
+  const std::vector<std::string>& warnings;  // FirmwareExport::warnings
   std::string p, P;  // prefix, upper-case prefix
   bool limit() const { return c.max_force.size() > 0; }
   bool fixed() const { return fx.format != FixedPointFormat::kNone; }
@@ -589,6 +590,7 @@ std::string ExportJson(const Ctx& x, const std::string& vector_file, long N) {
                     {"mantissa", s.mantissa}, {"shift", s.shift}, {"row_error_raw", s.row_error}});
     f["stages"] = st;
     f["error_bound_N"] = VectorJson(fx.error_bound);
+    f["range_warnings"] = x.warnings;
     j["fixed_point"] = f;
   }
   j["test_vectors"] = {{"file", vector_file}, {"samples", N}, {"scenario", x.check.scenario}};
@@ -615,19 +617,34 @@ FirmwareExport GenerateFirmware(const Problem& problem, const DiscreteController
     throw std::invalid_argument("CodegenOptions::prefix = '" + out.prefix + "' must be a C identifier");
   const long N = std::min<long>(tr.num_samples(), options.max_vector_samples);
   out.vector_samples = N;
+  // Vectors of zeros would pass every check and test nothing.
+  auto peak = [N](const Eigen::MatrixXd& M) {
+    return M.rows() && M.cols() >= N && N > 0 ? M.leftCols(N).cwiseAbs().maxCoeff() : 0.0;
+  };
+  if (!(peak(tr.meas) > 0 || peak(tr.u) > 0 || peak(tr.v) > 0)) {
+    const bool later = tr.meas.cwiseAbs().maxCoeff() > 0 || tr.u.cwiseAbs().maxCoeff() > 0;
+    throw std::invalid_argument(
+        "check scenario " + check.scenario + ": every sensor value and actuator command of the " +
+        std::to_string(N) + " test-vector samples is zero, so the vectors would test nothing" +
+        (later ? " (the signals start after the samples kept: raise CodegenOptions::max_vector_samples = " +
+                     std::to_string(options.max_vector_samples) + ")"
+               : "; choose a scenario with a nonzero input"));
+  }
   if (options.fixed_point != FixedPointFormat::kNone) {
-    // Scales and bound over the samples the vectors keep.
-    SampledTrajectory cut = tr;
+    // Scales and bound over the samples the vectors keep (the fine grid is not needed).
+    SampledTrajectory cut;
     cut.t = tr.t.head(N);
     cut.meas = tr.meas.leftCols(N);
     cut.u = tr.u.leftCols(N);
     cut.v = tr.v.leftCols(N);
     cut.q = tr.q.leftCols(N);
     cut.xhat = tr.xhat.leftCols(N);
+    cut.x = tr.x.leftCols(N);
     cut.xpred = tr.xpred.leftCols(N);
     out.fixed = DesignFixedPoint(c, cut, options.fixed_point, options.fixed_point_headroom);
+    out.warnings = FixedPointRangeWarnings(problem, c, cut, out.fixed, check.scenario);
   }
-  Ctx x{problem, c, check, out.fixed, out.prefix, Upper(out.prefix)};
+  Ctx x{problem, c, check, out.fixed, out.warnings, out.prefix, Upper(out.prefix)};
   out.files.push_back({out.prefix + ".h", Header(x)});
   out.files.push_back({out.prefix + ".c", Source(x)});
   // The vectors hold sensor values representable in float (a float firmware reads floats), and

@@ -6,6 +6,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "gaintune/core/evaluation.h"
+
 namespace gaintune::exporting {
 
 const char* ToString(FixedPointFormat f) {
@@ -220,6 +222,128 @@ FixedPointDesign DesignFixedPoint(const DiscreteController& c, const SampledTraj
   }
   d.error_bound = sum;
   return d;
+}
+
+namespace {
+
+std::string Num6(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+// K in the problem's coordinates [x; every integrator of problem.controller] from the
+// controller's active columns (inactive integrators have a zero column).
+Eigen::MatrixXd ProblemGain(const Problem& problem, const DiscreteController& c) {
+  const auto& io = problem.controller.integral_outputs;
+  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(c.nu, c.n + static_cast<int>(io.size()));
+  K.leftCols(c.n) = c.Kx;
+  for (int a = 0; a < c.ni; ++a) {
+    const auto it = std::find(io.begin(), io.end(), c.integral_outputs[a]);
+    if (it == io.end()) throw std::invalid_argument("FixedPointRangeWarnings: integrator not in the problem");
+    K.col(c.n + static_cast<int>(it - io.begin())) = c.Kq.col(a);
+  }
+  return K;
+}
+
+}  // namespace
+
+std::vector<std::string> FixedPointRangeWarnings(const Problem& problem, const DiscreteController& c,
+                                                 const SampledTrajectory& tr, const FixedPointDesign& d,
+                                                 const std::string& check_scenario, double ratio) {
+  std::vector<std::string> out;
+  if (d.format == FixedPointFormat::kNone) return out;
+  const std::string fmt = std::string("fixed point ") + ToString(d.format) + ": ";
+  auto row_max = [](const Eigen::MatrixXd& M, int r) {
+    return M.cols() && r >= 0 && r < M.rows() ? M.row(r).cwiseAbs().maxCoeff() : 0.0;
+  };
+  // The signals the fixed-point controller holds: name, unit, full scale, peak on the check.
+  struct Signal {
+    std::string kind, name, unit;
+    double scale = 0, check_peak = 0, other_peak = 0;
+    std::string other;  // scenario of other_peak
+  };
+  std::vector<Signal> sig;
+  const bool obs = c.has_observer();
+  for (int i = 0; i < c.nu; ++i)
+    sig.push_back({"actuator command", c.input_names[i], "N", d.u_scale(i),
+                   std::max(row_max(tr.u, i), c.max_force.size() ? 0.0 : row_max(tr.v, i)), 0, ""});
+  for (int i = 0; i < c.nm; ++i)
+    sig.push_back({"sensor", c.measurement_names[i], c.measurement_units[i], d.meas_scale(i), row_max(tr.meas, i), 0, ""});
+  if (obs)
+    for (int i = 0; i < c.n; ++i)
+      sig.push_back({"estimate", c.state_names[i], c.state_units[i], d.x_scale(i),
+                     std::max(row_max(tr.xhat, i), row_max(tr.xpred, i)), 0, ""});
+  for (int j = 0; j < c.ni; ++j)
+    sig.push_back({"integral", c.integral_names[j], c.integral_units[j], d.q_scale(j), row_max(tr.q, j), 0, ""});
+
+  // The check scenario against the actuator limit.
+  for (int i = 0; i < c.nu && i < c.max_force.size(); ++i)
+    if (sig[i].check_peak * ratio < c.max_force(i))
+      out.push_back(fmt + "the check scenario " + check_scenario + " drives " + c.input_names[i] + " to " +
+                    Num6(sig[i].check_peak) + " N, less than 1/" + Num6(ratio) + " of max_force_N " +
+                    Num6(c.max_force(i)) + " N: the test vectors exercise a small part of the range the "
+                    "controller must handle; choose a check scenario with larger signals");
+
+  // The other scenarios, continuous closed loop of the same gain.
+  const Eigen::MatrixXd K = ProblemGain(problem, c);
+  Evaluator ev(problem);
+  EvaluationOptions eo;
+  eo.keep_trajectories = true;
+  eo.comfort = false;
+  eo.stationary = false;
+  const int q = problem.plant.num_outputs();
+  const auto& io = problem.controller.integral_outputs;
+  for (const Scenario& sc : problem.scenarios) {
+    if (sc.name == check_scenario) continue;
+    ScenarioResult r;
+    try {
+      ev.EvaluateScenario(K, sc, eo, &r);
+    } catch (const std::exception& e) {
+      out.push_back(fmt + "scenario " + sc.name + " could not be simulated to compare signal ranges: " + e.what());
+      continue;
+    }
+    const sim::Trajectory& t = r.trajectory;
+    if (!r.status.ok || t.num_samples() == 0) {
+      out.push_back(fmt + "scenario " + sc.name + " could not be simulated to compare signal ranges: " +
+                    r.status.message);
+      continue;
+    }
+    std::vector<double> peak;
+    for (int i = 0; i < c.nu; ++i) peak.push_back(row_max(t.U, i));
+    for (int i = 0; i < c.nm; ++i) {
+      const int row = obs ? c.measured_outputs[i] : q + i;  // a measured output, or the state x_i
+      peak.push_back(row_max(t.Y, t.RowIndex(row)));
+    }
+    if (obs)
+      for (int i = 0; i < c.n; ++i) peak.push_back(row_max(t.Y, t.RowIndex(q + i)));
+    for (int j = 0; j < c.ni; ++j) {
+      const auto it = std::find(io.begin(), io.end(), c.integral_outputs[j]);
+      peak.push_back(row_max(t.Y, t.RowIndex(q + c.n + static_cast<int>(it - io.begin()))));
+    }
+    for (size_t k = 0; k < sig.size(); ++k)
+      if (std::isfinite(peak[k]) && peak[k] > sig[k].other_peak) {
+        sig[k].other_peak = peak[k];
+        sig[k].other = sc.name;
+      }
+  }
+  for (const Signal& s : sig) {
+    const bool saturates = s.other_peak > s.scale;
+    const bool far = s.other_peak > ratio * s.check_peak;
+    if (!saturates && !far) continue;
+    const std::string unit = s.unit.empty() ? "" : " " + s.unit;
+    std::string w = fmt + s.kind + " " + s.name + " peaks at " + Num6(s.other_peak) + unit + " on scenario " +
+                    s.other + " but " + Num6(s.check_peak) + unit + " on the check scenario " + check_scenario +
+                    " that sets its full scale " + Num6(s.scale) + unit;
+    if (saturates)
+      w += ": the fixed-point controller saturates there (by " + Num6(s.other_peak - s.scale) + unit + ")";
+    else
+      w += " (more than " + Num6(ratio) + "x larger)";
+    w += "; check with scenario " + s.other + " or a larger headroom";
+    out.push_back(w);
+  }
+  return out;
 }
 
 }  // namespace gaintune::exporting

@@ -63,15 +63,48 @@ const Scenario& ChooseScenario(const Problem& problem, const std::string& name) 
   return problem.scenarios.front();
 }
 
+void CheckSampleTime(const Scenario& scenario, double Ts, const SampledSimulationOptions& options) {
+  const std::string what = "sample time Ts = " + Num(Ts) + " s";
+  if (!(Ts > 0) || !std::isfinite(Ts)) throw std::invalid_argument(what + ": must be > 0 and finite");
+  if (!(options.max_substep_s > 0) || !std::isfinite(options.max_substep_s))
+    throw std::invalid_argument("SampledSimulationOptions::max_substep_s = " + Num(options.max_substep_s) +
+                                " must be > 0 and finite");
+  const double horizon = options.horizon_s > 0 ? options.horizon_s : scenario.simulation.horizon_s;
+  const std::string on = " on scenario " + scenario.name + " (horizon " + Num(horizon) + " s)";
+  if (!(horizon > 0) || !std::isfinite(horizon))
+    throw std::invalid_argument("scenario " + scenario.name + ": horizon " + Num(horizon) + " s must be > 0");
+  const double intervals = horizon / Ts;
+  if (!(intervals >= kMinSampledIntervals * (1 - 1e-9)))
+    throw std::invalid_argument(what + on + ": horizon / Ts = " + Num(intervals) + " sample periods, must be >= " +
+                                std::to_string(kMinSampledIntervals) + " (Ts <= " +
+                                Num(horizon / kMinSampledIntervals) + " s)");
+  const double samples = std::floor(intervals + 1e-9) + 1;
+  if (samples > static_cast<double>(kMaxSampledSamples))
+    throw std::invalid_argument(what + on + ": " + Num(samples) + " samples, more than the limit " +
+                                std::to_string(kMaxSampledSamples) + " (Ts >= " +
+                                Num(horizon / (kMaxSampledSamples - 1), 7) + " s)");
+  const double substeps = std::max(1.0, std::ceil(Ts / options.max_substep_s - 1e-9));
+  const double fine = (samples - 1) * substeps + 1;
+  if (fine > static_cast<double>(kMaxSampledSamples))
+    throw std::invalid_argument(what + on + ": the plant is propagated in sub-steps of at most " +
+                                Num(options.max_substep_s) + " s, " + Num(fine) + " of them, more than the limit " +
+                                std::to_string(kMaxSampledSamples) + " (a horizon of at most " +
+                                Num((kMaxSampledSamples - 1) * options.max_substep_s) + " s)");
+}
+
+const Scenario& ChooseScenario(const Problem& problem, const std::string& name, double sample_time_s) {
+  const Scenario& s = ChooseScenario(problem, name);
+  CheckSampleTime(s, sample_time_s);
+  return s;
+}
+
 SampledTrajectory SimulateSampled(const Problem& problem, const DiscreteController& c, const Scenario& scenario,
                                   const SampledSimulationOptions& options) {
   const plant::StateSpace& P = problem.plant;
   const int n = P.num_states(), m = P.num_inputs(), q = P.num_outputs();
   const double Ts = c.sample_time_s;
+  CheckSampleTime(scenario, Ts, options);  // before any allocation
   const double horizon = options.horizon_s > 0 ? options.horizon_s : scenario.simulation.horizon_s;
-  if (!(options.max_substep_s > 0))
-    throw std::invalid_argument("SampledSimulationOptions::max_substep_s = " + Num(options.max_substep_s) +
-                                " must be > 0");
   // Disturbance columns of the scenario's channel (or an added actuator force).
   Eigen::VectorXd e = Eigen::VectorXd::Zero(n), e1 = Eigen::VectorXd::Zero(n);
   Eigen::VectorXd f = Eigen::VectorXd::Zero(q), f1 = Eigen::VectorXd::Zero(q);

@@ -1,5 +1,9 @@
 #include "gaintune/io/problem_file.h"
 
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -13,7 +17,7 @@ namespace gaintune::io {
 namespace {
 
 // Largest CSV road profile read (a 5e6-row profile of "time,height" lines is about 200 MB).
-constexpr std::uintmax_t kMaxCsvBytes = 512ull << 20;
+constexpr std::uintmax_t kMaxCsvBytes = kMaxCsvFileBytes;
 
 std::string Fmt(double v) {
   std::ostringstream os;
@@ -21,12 +25,44 @@ std::string Fmt(double v) {
   return os.str();
 }
 
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("cannot read '" + path + "'");
-  std::ostringstream os;
-  os << in.rdbuf();
-  return os.str();
+std::string Bytes(std::uintmax_t b) {
+  std::string s = std::to_string(b) + " bytes";
+  if (b >= (1ull << 20) && b % (1ull << 20) == 0) s += " (" + std::to_string(b >> 20) + " MiB)";
+  return s;
+}
+
+// A CSV header cell: empty (only where allowed) or not number-looking: after blanks and an
+// optional sign it starts with neither a digit nor '.', nor with inf or nan in any case. So
+// "time_s", "\"height\"", "[m]" are names and "0.05x", "-1", "Inf" are not.
+bool IsCsvNameCell(const std::string& raw, bool required) {
+  auto b = raw.find_first_not_of(" \t\r");
+  if (b == std::string::npos) return !required;
+  if (raw[b] == '+' || raw[b] == '-') ++b;
+  if (b == raw.size()) return true;  // a lone sign
+  const unsigned char c0 = static_cast<unsigned char>(raw[b]);
+  if (std::isdigit(c0) || c0 == '.') return false;
+  std::string head = raw.substr(b, 3);
+  for (auto& ch : head) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return head != "inf" && head != "nan";
+}
+
+// A header row: the time and value columns hold names, and no cell looks like a number.
+bool IsCsvHeaderRow(const std::vector<std::string>& cells, long tc, long vc) {
+  if (std::max(tc, vc) >= static_cast<long>(cells.size())) return false;
+  for (size_t i = 0; i < cells.size(); ++i)
+    if (!IsCsvNameCell(cells[i], static_cast<long>(i) == tc || static_cast<long>(i) == vc)) return false;
+  return true;
+}
+
+const char* FileTypeName(std::filesystem::file_type t) {
+  switch (t) {
+    case std::filesystem::file_type::directory: return "a directory";
+    case std::filesystem::file_type::character: return "a character device";
+    case std::filesystem::file_type::block: return "a block device";
+    case std::filesystem::file_type::fifo: return "a FIFO (named pipe)";
+    case std::filesystem::file_type::socket: return "a socket";
+    default: return "not a regular file";
+  }
 }
 
 void RequireName(const JsonNode& n, const std::string& name) {
@@ -256,8 +292,10 @@ road::Signal ReadInput(const JsonNode& in, const std::string& base_dir, const si
       if (!std::filesystem::is_regular_file(path, ec))
         in.At("file").FailValue("must be a readable regular file (looked for " + path.string() + ")");
       const auto bytes = std::filesystem::file_size(path, ec);
-      if (ec || bytes > kMaxCsvBytes)
-        in.At("file").FailValue(path.string() + " is larger than " + std::to_string(kMaxCsvBytes) + " bytes");
+      if (ec) in.At("file").FailValue("cannot be read (" + path.string() + ": " + ec.message() + ")");
+      if (bytes > kMaxCsvBytes)
+        in.At("file").FailValue(path.string() + " is " + std::to_string(bytes) + " bytes, more than the limit of " +
+                                Bytes(kMaxCsvBytes));
       std::ifstream f(path);
       if (!f) in.At("file").FailValue("cannot be read (looked for " + path.string() + ")");
       const long tc = in.Has("time_column") ? in.At("time_column").Integer() : 0;
@@ -270,6 +308,7 @@ road::Signal ReadInput(const JsonNode& in, const std::string& base_dir, const si
       int lineno = 0;
       while (std::getline(f, line)) {
         ++lineno;
+        if (lineno == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // a UTF-8 byte order mark
         if (line.empty() || line[0] == '#') continue;
         std::vector<std::string> cells;
         std::stringstream ls(line);
@@ -291,10 +330,16 @@ road::Signal ReadInput(const JsonNode& in, const std::string& base_dir, const si
         double tv, vv;
         const bool ok_t = parse(tc, &tv), ok_v = parse(vc, &vv);
         if (!ok_t || !ok_v) {
-          if (t.empty()) continue;  // header lines before the first row of numbers
+          // Header lines before the first row of numbers: names only, so that a first row of
+          // numbers with a typo ("0,0.05x") is refused like the same row further down.
+          const bool header = t.empty() && IsCsvHeaderRow(cells, tc, vc);
+          if (header) continue;
           in.At("file").FailValue(path.string() + " line " + std::to_string(lineno) +
                                   ": expected finite numbers in columns " + std::to_string(tc) +
-                                  " and " + std::to_string(vc));
+                                  " and " + std::to_string(vc) +
+                                  (t.empty() ? " (a line before the first row of numbers must be a header of "
+                                               "names: no cell looking like a number)"
+                                             : ""));
         }
         if (!t.empty() && !(tv > t.back()))
           in.At("file").FailValue(path.string() + " line " + std::to_string(lineno) + ": time " +
@@ -584,6 +629,41 @@ Requirements ReadRequirements(const JsonNode& rq, const Problem& pr) {
 
 }  // namespace
 
+std::string ReadTextFileGuarded(const std::string& path, const std::string& what, std::uintmax_t max_bytes) {
+  namespace fs = std::filesystem;
+  const std::string name = what + " " + path;
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);  // follows symbolic links
+  if (st.type() == fs::file_type::not_found || (ec && st.type() == fs::file_type::none))
+    throw std::runtime_error("cannot read " + name + ": " +
+                             (ec ? ec.message() : std::string("No such file or directory")));
+  if (st.type() != fs::file_type::regular)
+    throw std::runtime_error(name + ": is " + FileTypeName(st.type()) +
+                             ", not a regular file (only regular files are read)");
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (ec) throw std::runtime_error("cannot read " + name + ": " + ec.message());
+  auto too_large = [&](const std::string& value) {
+    return std::runtime_error(name + ": is " + value + ", more than the limit of " + Bytes(max_bytes));
+  };
+  if (size > max_bytes) throw too_large(std::to_string(size) + " bytes");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + name + ": " + std::strerror(errno));
+  // Read at most max_bytes + 1 bytes: a file that grows while being read is still bounded.
+  std::string text;
+  text.reserve(static_cast<size_t>(size));
+  char buf[1 << 16];
+  while (in) {
+    const std::uintmax_t left = max_bytes - text.size();  // text.size() <= max_bytes here
+    in.read(buf, static_cast<std::streamsize>(left < sizeof buf ? left + 1 : sizeof buf));
+    text.append(buf, static_cast<size_t>(in.gcount()));
+    if (text.size() > max_bytes)
+      throw std::runtime_error(name + ": grew past the limit of " + Bytes(max_bytes) + " while being read");
+    if (in.gcount() == 0) break;
+  }
+  if (in.bad()) throw std::runtime_error("cannot read " + name + ": read error");
+  return text;
+}
+
 Problem ParseProblem(const std::string& text, const std::string& base_dir, const LoaderLimits& limits) {
   const Json j = ParseJsonText(text);
   JsonNode root(j, "", limits.max_abs_value);
@@ -757,7 +837,7 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
 }
 
 Problem LoadProblemFile(const std::string& path, const LoaderLimits& limits) {
-  const std::string text = ReadFile(path);
+  const std::string text = ReadTextFileGuarded(path, "problem file", kMaxProblemFileBytes);
   const std::string dir = std::filesystem::path(path).parent_path().string();
   Problem pr = ParseProblem(text, dir.empty() ? "." : dir, limits);
   pr.source_path = path;

@@ -49,10 +49,16 @@ struct FirmwareExport {
   std::vector<std::pair<std::string, std::string>> files;  // (file name, content)
   FixedPointDesign fixed;          // format kNone when not asked
   long vector_samples = 0;
+  // Export warnings beside SampledCheck::warnings (print both): the fixed-point scales, taken
+  // from the check scenario, are too small for another scenario or the actuator limit
+  // (FixedPointRangeWarnings). Also in <p>.json under fixed_point.range_warnings.
+  std::vector<std::string> warnings;
 };
 
 // trajectory: from SimulateSampled on check.scenario (truncated to max_vector_samples).
-// Throws std::invalid_argument for bad options or a prefix that is not a C identifier.
+// Throws std::invalid_argument for bad options, a prefix that is not a C identifier, or test
+// vectors whose signals (sensor values and actuator commands) are all zero: they would test
+// nothing (a scenario without input, or one that starts after the samples kept).
 FirmwareExport GenerateFirmware(const Problem& problem, const DiscreteController& c,
                                 const SampledTrajectory& trajectory, const SampledCheck& check,
                                 const CodegenOptions& options);

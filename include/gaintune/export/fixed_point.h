@@ -30,6 +30,7 @@
 
 #include <Eigen/Dense>
 
+#include "gaintune/core/problem.h"
 #include "gaintune/export/discrete_controller.h"
 #include "gaintune/export/sampled_loop.h"
 
@@ -67,6 +68,20 @@ struct FixedPointDesign {
 // P < 0: a gain larger than 2^M in raw units; use a larger headroom on the output).
 FixedPointDesign DesignFixedPoint(const DiscreteController& c, const SampledTrajectory& trajectory,
                                   FixedPointFormat format, double headroom = 2);
+
+// The scales come from one (check) scenario; a larger disturbance saturates the fixed-point
+// controller. Warnings (issue 18), one per signal, when on another scenario of the problem
+// (continuous closed loop of the controller's gain, exact simulation) a signal of the fixed-point
+// controller (sensor value, estimate, integral, actuator command) exceeds its full scale or peaks
+// more than range_ratio times higher than on the check scenario; and when the check scenario's
+// peak actuator command is below 1 / range_ratio of the problem's max_force_N. `trajectory` is
+// the check scenario's (the samples the scales were taken from).
+constexpr double kFixedPointRangeRatio = 10;
+std::vector<std::string> FixedPointRangeWarnings(const Problem& problem, const DiscreteController& c,
+                                                 const SampledTrajectory& trajectory,
+                                                 const FixedPointDesign& design,
+                                                 const std::string& check_scenario,
+                                                 double range_ratio = kFixedPointRangeRatio);
 
 // raw = sat(round(value / scale * 2^F)) as the generated vectors hold it.
 long long Quantize(double value, double scale, int frac_bits);

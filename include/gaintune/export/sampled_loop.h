@@ -43,8 +43,23 @@ struct SampledTrajectory {
   int num_samples() const { return static_cast<int>(t.size()); }
 };
 
-// Throws std::invalid_argument for bad options or a scenario whose channel is not a
-// disturbance or actuator of the plant.
+// Bounds of the sampled simulation (issue 18), checked before anything is allocated: the horizon
+// (the scenario's, or SampledSimulationOptions::horizon_s) must hold
+//   at least kMinSampledIntervals sample periods:   horizon / Ts >= 10   (Ts <= horizon / 10),
+//   at most kMaxSampledSamples samples:             horizon / Ts + 1 <= 5e6,
+//   at most kMaxSampledSamples plant sub-steps:     horizon / min(Ts, max_substep_s) + 1 <= 5e6
+//                                                   (a horizon of at most 500 s at 1e-4 s),
+// the loader's per-scenario limit (io::LoaderLimits::max_samples).
+constexpr long kMinSampledIntervals = 10;
+constexpr long kMaxSampledSamples = 5000000;
+
+// Throws std::invalid_argument naming the scenario, the values and the rule when the sample time
+// does not fit the bounds above (or is not > 0 and finite).
+void CheckSampleTime(const Scenario& scenario, double sample_time_s,
+                     const SampledSimulationOptions& options = {});
+
+// Throws std::invalid_argument for bad options, a sample time outside the bounds above
+// (CheckSampleTime) or a scenario whose channel is not a disturbance or actuator of the plant.
 SampledTrajectory SimulateSampled(const Problem& problem, const DiscreteController& c,
                                   const Scenario& scenario, const SampledSimulationOptions& options);
 
@@ -94,5 +109,9 @@ SampledCheck CheckSampledLoop(const Problem& problem, const DiscreteController& 
 // The scenario to export test vectors for: the named one, else "road_step", else the first.
 // Throws std::invalid_argument naming the scenario when it is unknown.
 const Scenario& ChooseScenario(const Problem& problem, const std::string& name);
+// The same, and the sample time checked against the chosen scenario (CheckSampleTime with default
+// SampledSimulationOptions): what a caller runs before SimulateSampled so that a bad --sample-time
+// is refused as bad input before any large allocation.
+const Scenario& ChooseScenario(const Problem& problem, const std::string& name, double sample_time_s);
 
 }  // namespace gaintune::exporting

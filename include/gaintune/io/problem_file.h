@@ -7,6 +7,7 @@
 //   "/plant/params/unsprung_mass_kg: is required"        (a structural problem)
 #pragma once
 
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -37,8 +38,25 @@ struct LoaderLimits {
   double max_abs_value = 1e15; // any number in a matrix or gain
 };
 
-// Reads and checks a problem file. Relative paths inside (CSV road profiles) are relative to the
-// file's folder. Throws ProblemError (bad content) or std::runtime_error (unreadable file).
+// Files read whole (issue 18): only regular files (a device such as /dev/zero, a FIFO, a socket
+// or a folder would never end or is not text) of at most a stated size.
+constexpr std::uintmax_t kMaxProblemFileBytes = 64ull << 20;   // problem files: 64 MiB
+constexpr std::uintmax_t kMaxResultFileBytes = 512ull << 20;   // result files (export): 512 MiB
+constexpr std::uintmax_t kMaxCsvFileBytes = 512ull << 20;      // CSV road profiles: 512 MiB
+
+// Reads the whole file `path` when it is a regular file of at most max_bytes bytes (the bound
+// also holds while reading: a file that grows past it is refused). `what` names the file in
+// messages ("problem file", "result file"). Throws std::runtime_error naming what, the path, the
+// value and the rule, e.g.
+//   "problem file /dev/zero: is a character device, not a regular file (only regular files are read)"
+//   "problem file big.json: is 70000000 bytes, more than the limit of 67108864 bytes (64 MiB)"
+//   "cannot read problem file none.json: No such file or directory"
+std::string ReadTextFileGuarded(const std::string& path, const std::string& what,
+                                std::uintmax_t max_bytes);
+
+// Reads and checks a problem file (ReadTextFileGuarded with kMaxProblemFileBytes). Relative paths
+// inside (CSV road profiles) are relative to the file's folder. Throws ProblemError (bad content)
+// or std::runtime_error (unreadable, not a regular file, or too large).
 Problem LoadProblemFile(const std::string& path, const LoaderLimits& limits = {});
 // The same from JSON text; base_dir resolves relative paths.
 Problem ParseProblem(const std::string& json_text, const std::string& base_dir,
