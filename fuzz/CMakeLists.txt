@@ -1,4 +1,5 @@
-# libFuzzer build of the problem loader (.ci/fuzz.sh runs it). A project of its own, so that the
+# libFuzzer builds of the problem loader (+ the designs of a loaded problem) and of the closed-form
+# designs and CSV reader on raw bytes (design_fuzz); .ci/fuzz.sh runs both. A project of its own, so that the
 # library is compiled with the fuzzer's instrumentation and clang-14, apart from the normal build:
 #   CC=clang-14 CXX=clang++-14 cmake -S fuzz -B build-fuzz && cmake --build build-fuzz -j2
 # Debian packages: clang-14 libclang-rt-14-dev (libFuzzer's runtime; libfuzzer-14-dev not needed).
@@ -27,13 +28,15 @@ set(CMAKE_C_FLAGS_FUZZ "-O1 -gline-tables-only")
 set(SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 set(GAINTUNE_GIT_COMMIT "fuzz")
 configure_file(${GAINTUNE_ROOT}/src/core/version.cc.in ${CMAKE_BINARY_DIR}/generated/version.cc @ONLY)
-# What ParseProblem reaches, not the whole library: the sanitized clang build of every file takes
+# What ParseProblem and ComputeDesign reach, not the whole library: the sanitized clang build of every file takes
 # ~20 min on 2 cores. A link error naming a gaintune symbol means the loader now calls into another
 # folder: add it here.
 file(GLOB LIB_SOURCES CONFIGURE_DEPENDS
      ${GAINTUNE_ROOT}/src/io/problem_file.cc ${GAINTUNE_ROOT}/src/io/json_reader.cc
      ${GAINTUNE_ROOT}/src/io/sha256.cc ${GAINTUNE_ROOT}/src/core/problem.cc
-     ${GAINTUNE_ROOT}/src/plant/*.cc ${GAINTUNE_ROOT}/src/road/*.cc ${GAINTUNE_ROOT}/src/sim/*.cc)
+     ${GAINTUNE_ROOT}/src/plant/*.cc ${GAINTUNE_ROOT}/src/road/*.cc ${GAINTUNE_ROOT}/src/sim/*.cc
+     ${GAINTUNE_ROOT}/src/core/designs.cc ${GAINTUNE_ROOT}/src/core/vocabulary.cc
+     ${GAINTUNE_ROOT}/src/design/*.cc)
 add_library(gaintune_fuzzlib STATIC ${LIB_SOURCES} ${CMAKE_BINARY_DIR}/generated/version.cc)
 target_include_directories(gaintune_fuzzlib PUBLIC ${GAINTUNE_ROOT}/include PRIVATE ${GAINTUNE_ROOT}/src)
 target_compile_options(gaintune_fuzzlib PRIVATE -fsanitize=fuzzer-no-link ${SANITIZE})
@@ -45,3 +48,8 @@ add_executable(problem_loader_fuzz problem_loader_fuzz.cc)
 target_compile_options(problem_loader_fuzz PRIVATE -fsanitize=fuzzer ${SANITIZE})
 target_link_options(problem_loader_fuzz PRIVATE -fsanitize=fuzzer ${SANITIZE})
 target_link_libraries(problem_loader_fuzz PRIVATE gaintune_fuzzlib)
+
+add_executable(design_fuzz design_fuzz.cc)
+target_compile_options(design_fuzz PRIVATE -fsanitize=fuzzer ${SANITIZE})
+target_link_options(design_fuzz PRIVATE -fsanitize=fuzzer ${SANITIZE})
+target_link_libraries(design_fuzz PRIVATE gaintune_fuzzlib)
