@@ -158,7 +158,7 @@ DiscreteController MakeDiscreteController(const Problem& problem, const std::str
 
   std::vector<std::string> names = options.measured_outputs;
   if (names.empty()) {
-    if (problem.plant_type != "quarter_car")
+    if (problem.plant_type != PlantType::kQuarterCar)
       throw std::invalid_argument("MakeDiscreteController: an observer needs the measured outputs "
                                   "(DiscreteControllerOptions::measured_outputs)");
     names = {"body_displacement", "suspension_deflection"};

@@ -1,5 +1,8 @@
 #include "gaintune/io/problem_file.h"
 
+#include "gaintune/core/vocabulary.h"
+#include "gaintune/design/linalg.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -184,10 +187,9 @@ void CheckStabilisable(const JsonNode& where, const Problem& pr) {
   const int ni = pr.controller.num_integrators();
   Eigen::MatrixXd A0, B0;
   sim::AugmentedPlant(s, pr.controller, &A0, &B0);
-  auto unstable = [&s](std::complex<double> z) {
-    return s.is_discrete() ? std::abs(z) >= 1 - 1e-12 : z.real() >= -1e-12 * std::max(1.0, std::abs(z));
-  };
-  const auto modes = plant::UncontrollableModes(A0, B0, 1e-9, unstable);
+  // One rule for the loader and LQR (design::CheckStabilisability): only a clearly uncontrollable
+  // unstable mode refuses; a numerically inconclusive one does not.
+  const auto modes = design::UnstabilisableModes(A0, B0, s.is_discrete());
   std::ostringstream bad;
   int count = 0;
   for (const auto& z : modes) {
@@ -494,20 +496,18 @@ PlaceSpec ReadPlace(const JsonNode& n, int nz) {
 
 TuneSpec ReadTune(const JsonNode& d, int nz, int m) {
   TuneSpec t;
-  static const char* kAlgorithms[] = {"LN_COBYLA", "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD", "GN_CRS2_LM",
-                                      "GN_ISRES", "GN_DIRECT_L", "GN_ESCH", "G_MLSL_LDS", "GT_NELDERMEAD", "ipopt"};
   t.algorithm = d.String("algorithm", t.algorithm);
-  bool known = false;
-  std::string list;
-  for (const char* a : kAlgorithms) {
-    known = known || t.algorithm == a;
-    list += std::string(list.empty() ? "" : ", ") + a;
-  }
-  if (!known) d.At("algorithm").FailValue("must be one of " + list);
+  if (!TryParse<Algorithm>(t.algorithm)) d.At("algorithm").FailValue("must be one of " + ValidNames<Algorithm>());
   t.local_algorithm = d.String("local_algorithm", t.local_algorithm);
-  if (t.local_algorithm != "LN_COBYLA" && t.local_algorithm != "LN_BOBYQA" && t.local_algorithm != "LN_SBPLX" &&
-      t.local_algorithm != "LN_NELDERMEAD")
-    d.At("local_algorithm").FailValue("must be one of LN_COBYLA, LN_BOBYQA, LN_SBPLX, LN_NELDERMEAD");
+  {
+    const auto local = TryParse<Algorithm>(t.local_algorithm);
+    if (!local || !Traits(*local).local_subsidiary) {
+      std::string list;
+      for (Algorithm x : AllAlgorithms())
+        if (Traits(x).local_subsidiary) list += (list.empty() ? "" : ", ") + std::string(ToString(x));
+      d.At("local_algorithm").FailValue("must be one of " + list);
+    }
+  }
   t.start = d.String("start", t.start);
   if (t.start == "given") {
     JsonNode k = d.At("start_K");
@@ -547,47 +547,41 @@ TuneSpec ReadTune(const JsonNode& d, int nz, int m) {
 }
 
 MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
-  static const char* kOutputMetrics[] = {"settling_time_s", "settling_time_step_relative_s",
-                                         "settling_time_absolute_s", "overshoot_percent", "rebound_percent",
-                                         "peak", "peak_over_input", "rms"};
-  static const char* kScenarioMetrics[] = {"peak_control_N", "rms_control_N", "rms_body_acceleration",
-                                           "comfort_aw", "comfort_vdv", "comfort_mtvv",
-                                           "max_suspension_travel_m", "max_tyre_load_ratio",
-                                           "stationary_comfort_aw"};
   MetricRef r;
-  r.metric = n.At("metric").String();
-  bool per_output = false, per_scenario = false;
-  for (const char* m : kOutputMetrics) per_output = per_output || r.metric == m;
-  for (const char* m : kScenarioMetrics) per_scenario = per_scenario || r.metric == m;
-  if (r.metric == "spectral_abscissa") {
-    if (n.Has("scenario") || n.Has("output")) n.Fail("spectral_abscissa is a property of the design: no scenario or output");
+  const std::string name = n.At("metric").String();
+  const auto parsed = TryParse<Metric>(name);
+  if (!parsed) n.At("metric").FailValue("must be one of " + ValidNames<Metric>());
+  r.metric = *parsed;
+  const MetricTraits traits = Traits(r.metric);
+  if (traits.scope == MetricScope::kDesign) {
+    if (n.Has("scenario") || n.Has("output")) n.Fail(name + " is a property of the design: no scenario or output");
     return r;
-  }
-  if (!per_output && !per_scenario) {
-    std::string list = "spectral_abscissa";
-    for (const char* m : kOutputMetrics) list += std::string(", ") + m;
-    for (const char* m : kScenarioMetrics) list += std::string(", ") + m;
-    n.At("metric").FailValue("must be one of " + list);
   }
   r.scenario = n.At("scenario").String();
   const Scenario* sc = pr.FindScenario(r.scenario);
   if (!sc) n.At("scenario").FailValue("is not a scenario of this problem");
-  if (per_output) {
+  if (traits.scope == MetricScope::kOutput) {
     r.output = n.At("output").String();
     if (pr.plant.OutputIndex(r.output) < 0) n.At("output").FailValue("is not an output of the plant");
   } else if (n.Has("output")) {
-    n.At("output").Fail(r.metric + " is a per-scenario metric: no output");
+    n.At("output").Fail(name + " is a per-scenario metric: no output");
   }
-  if (r.metric == "stationary_comfort_aw" && !sc->random_road)
-    n.At("scenario").FailValue("stationary_comfort_aw needs an iso8608 scenario");
-  if ((r.metric == "comfort_aw" || r.metric == "comfort_vdv" || r.metric == "comfort_mtvv" ||
-       r.metric == "rms_body_acceleration" || r.metric == "stationary_comfort_aw") &&
-      pr.roles.body_acceleration < 0)
-    n.At("metric").FailValue("needs a body_acceleration output (plant roles)");
-  if (r.metric == "max_suspension_travel_m" && pr.roles.suspension_deflection < 0)
-    n.At("metric").FailValue("needs a suspension_deflection output (plant roles)");
-  if (r.metric == "max_tyre_load_ratio" && (pr.roles.dynamic_tyre_force < 0 || pr.roles.static_tyre_load_N <= 0))
-    n.At("metric").FailValue("needs a dynamic_tyre_force output and a static tyre load (plant roles)");
+  if (traits.needs_random_road && !sc->random_road)
+    n.At("scenario").FailValue(name + " needs an iso8608 scenario");
+  switch (traits.role) {
+    case MetricRole::kNone: break;
+    case MetricRole::kBodyAcceleration:
+      if (pr.roles.body_acceleration < 0) n.At("metric").FailValue("needs a body_acceleration output (plant roles)");
+      break;
+    case MetricRole::kSuspensionDeflection:
+      if (pr.roles.suspension_deflection < 0)
+        n.At("metric").FailValue("needs a suspension_deflection output (plant roles)");
+      break;
+    case MetricRole::kDynamicTyreForce:
+      if (pr.roles.dynamic_tyre_force < 0 || pr.roles.static_tyre_load_N <= 0)
+        n.At("metric").FailValue("needs a dynamic_tyre_force output and a static tyre load (plant roles)");
+      break;
+  }
   return r;
 }
 
@@ -618,7 +612,7 @@ Requirements ReadRequirements(const JsonNode& rq, const Problem& pr) {
       spec.relative_to = c.String("relative_to", std::string());
       if (!spec.relative_to.empty()) {
         const DesignSpec* d = pr.FindDesign(spec.relative_to);
-        if (!d || d->method != "given") c.At("relative_to").FailValue("must name a \"given\" design of this problem");
+        if (!d || d->method != DesignMethod::kGiven) c.At("relative_to").FailValue("must name a \"given\" design of this problem");
         if (!(spec.max > 0)) c.At("max").FailValue("must be > 0 (a fraction of the reference design's value)");
       }
       out.constraints.push_back(spec);
@@ -679,17 +673,20 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
   // Plant.
   JsonNode pl = root.At("plant");
   if (!pl.is_object()) pl.Fail("must be an object, got " + TypeName(pl.json()));
-  pr.plant_type = pl.At("type").String();
-  if (pr.plant_type == "quarter_car") {
+  {
+    const std::string type = pl.At("type").String();
+    const auto parsed = TryParse<PlantType>(type);
+    if (!parsed) pl.At("type").FailValue("must be one of " + ValidNames<PlantType>());
+    pr.plant_type = *parsed;
+  }
+  if (pr.plant_type == PlantType::kQuarterCar) {
     pl.ExpectObject({"type", "description", "params"});
     pl.String("description", std::string());
     pr.quarter_car = ReadQuarterCar(pl.At("params"));
     pr.plant = plant::QuarterCarModel(*pr.quarter_car);
     pr.roles = plant::QuarterCarRoles(*pr.quarter_car, pr.plant);
-  } else if (pr.plant_type == "state_space") {
-    ReadStateSpace(pl, limits, &pr);
   } else {
-    pl.At("type").FailValue("must be quarter_car or state_space");
+    ReadStateSpace(pl, limits, &pr);
   }
   const auto& P = pr.plant;
   const std::optional<JsonNode> sample_time = pl.Get("sample_time_s");  // discrete plants only
@@ -762,10 +759,10 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
       const int di = P.DisturbanceIndex(ch), ui = P.InputIndex(ch);
       if (di >= 0) {
         out.channel = {sim::ChannelKind::kDisturbance, di};
-        out.channel_unit = pr.plant_type == "quarter_car" ? "m" : "";
+        out.channel_unit = pr.plant_type == PlantType::kQuarterCar ? "m" : "";
       } else if (ui >= 0) {
         out.channel = {sim::ChannelKind::kActuator, ui};
-        out.channel_unit = pr.plant_type == "quarter_car" ? "N" : "";
+        out.channel_unit = pr.plant_type == PlantType::kQuarterCar ? "N" : "";
       } else {
         std::string list;
         for (const auto& d : P.disturbance_names) list += (list.empty() ? "" : ", ") + d;
@@ -792,9 +789,12 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
       out.name = d.At("name").String();
       RequireName(d.At("name"), out.name);
       if (!names.insert(out.name).second) d.At("name").FailValue("is used by another design");
-      out.method = d.String("method", std::string("given"));
+      const std::string method = d.String("method", std::string("given"));
+      const auto parsed = TryParse<DesignMethod>(method);
+      if (!parsed) d.At("method").FailValue("must be one of " + ValidNames<DesignMethod>());
+      out.method = *parsed;
       out.description = d.String("description", std::string());
-      if (out.method == "given") {
+      if (out.method == DesignMethod::kGiven) {
         d.ExpectObject({"name", "method", "description", "K"});
         JsonNode kn = d.At("K");
         out.K = kn.Matrix();
@@ -802,20 +802,18 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
           kn.Fail("is " + std::to_string(out.K.rows()) + " x " + std::to_string(out.K.cols()) +
                   ", must be " + std::to_string(P.num_inputs()) + " x " + std::to_string(nz) +
                   " (one row per actuator, one column per gain coordinate)");
-      } else if (out.method == "lqr") {
+      } else if (out.method == DesignMethod::kLqr) {
         d.ExpectObject({"name", "method", "description", "Q", "R", "N", "bryson", "sample_time_s",
                         "discretize_weights"});
         out.lqr = ReadLqr(d, pr, nz);
-      } else if (out.method == "tune") {
+      } else if (out.method == DesignMethod::kTune) {
         d.ExpectObject({"name", "method", "description", "algorithm", "local_algorithm", "start",
                         "start_K", "max_evaluations", "max_wall_time_s", "xtol_rel", "ftol_rel", "seed",
                         "starts", "bound_factor", "start_spread", "initial_step"});
         out.tune = ReadTune(d, nz, P.num_inputs());
-      } else if (out.method == "place") {
+      } else {
         d.ExpectObject({"name", "method", "description", "poles"});
         out.place = ReadPlace(d.At("poles"), nz);
-      } else {
-        d.At("method").FailValue("must be given, lqr, place or tune");
       }
       pr.designs.push_back(std::move(out));
     }
@@ -827,7 +825,7 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
     const auto* s = pr.FindDesign(d.tune->start);
     JsonNode at = root.At("designs").Index(i).At("start");
     if (!s) at.FailValue("must name a design of this problem or be \"given\" with start_K");
-    if (s->method == "tune") at.FailValue("must name a closed-form design (given, lqr, place), not a tuner");
+    if (s->method == DesignMethod::kTune) at.FailValue("must name a closed-form design (given, lqr, place), not a tuner");
   }
   if (auto rq = root.Get("requirements")) pr.requirements = ReadRequirements(*rq, pr);
   for (size_t i = 0; i < pr.designs.size(); ++i)

@@ -135,6 +135,12 @@ DesignOutcome ComputeOrRefuse(const Problem& pr, const DesignSpec& d) {
       else if (rest.rfind("N ", 0) == 0) path += "/N";
     }
     throw JobInputError(pr.source_path + path + ": " + e.what(), path);
+  } catch (const std::runtime_error& e) {
+    // A numerical failure of the design on this plant (e.g. a Riccati solution beyond double
+    // precision): the design cannot be computed as specified, which the user must change.
+    const auto i = &d - pr.designs.data();
+    const std::string path = i >= 0 && static_cast<size_t>(i) < pr.designs.size() ? "/designs/" + std::to_string(i) : "";
+    throw JobInputError(pr.source_path + path + ": cannot be computed (numerical failure): " + e.what(), path);
   }
 }
 

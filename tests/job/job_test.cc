@@ -21,12 +21,16 @@ using ::testing::HasSubstr;
 
 // The tracking problem (tests/data/tracking_problem.json: optimum k1 = k2 = 1 under |u| <= 1,
 // rms(e) = sqrt(1 / 40)) with a tuner.
-Problem Tracking(const std::string& algorithm, long evaluations, double wall_s = 600) {
+Problem Tracking(const std::string& algorithm, long evaluations, double wall_s = 600, double tol = 0) {
   Json j = gaintune::testing::TrackingProblem();
   j["simulation"]["cross_check"] = false;
   j["designs"].push_back({{"name", "tuned"}, {"method", "tune"}, {"algorithm", algorithm}, {"start", "start"},
                           {"max_evaluations", evaluations}, {"max_wall_time_s", wall_s}, {"bound_factor", 20},
                           {"seed", 7}});
+  if (tol > 0) {
+    j["designs"].back()["xtol_rel"] = tol;
+    j["designs"].back()["ftol_rel"] = tol;
+  }
   return io::ParseProblem(j.dump(), ".");
 }
 
@@ -284,7 +288,7 @@ TEST(Job, CancelWhileWritingWritesNothing) {
 TEST(Job, EveryTunerHonoursTheWallTimeLimit) {
   // GT_NELDERMEAD with a 10 million budget and a 0.3 s limit (issue 18, item 1: it ran 52 s).
   for (const char* alg : {"GT_NELDERMEAD", "LN_COBYLA", "GN_ISRES", "ipopt"}) {
-    const Problem p = Tracking(alg, 10000000, 0.3);
+    const Problem p = Tracking(alg, 10000000, 0.3, 1e-300);  // no convergence test ends it first
     JobSpec spec;
     spec.kind = JobKind::kTune;
     io::MemorySink sink;
