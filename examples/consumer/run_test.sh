@@ -23,6 +23,6 @@ echo "$out" | tail -3
 echo "$out" | grep -q '^event 1 job_started'
 echo "$out" | grep -q 'status succeeded'
 # k = (1, 1) to the tuner's tolerance (tests/tune/tuner_test.cc: 1e-4 on k1, 2e-2 on k2).
-echo "$out" | awk '/^design tuned/ { k1 = substr($4, 2); k2 = $5 + 0;
+echo "$out" | awk '/^design tuned/ { k1 = substr($5, 2) + 0; k2 = $6 + 0;
   if (k1 < 0.999 || k1 > 1.001 || k2 < 0.98 || k2 > 1.02) { print "tuned K off the closed form: " k1 ", " k2; exit 1 }
   found = 1 } END { exit found ? 0 : 1 }'

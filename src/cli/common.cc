@@ -71,6 +71,14 @@ job::JobResult RunCliJob(const Problem& pr, const job::JobSpec& spec, const std:
   }
 }
 
+int RunAndReport(const Problem& pr, const job::JobSpec& spec, const std::string& out_dir, bool quiet) {
+  const auto r = RunCliJob(pr, spec, out_dir, quiet);
+  std::cout << r.report;
+  if (r.status == job::JobStatus::kSucceeded && !quiet)
+    std::cout << "wrote " << r.artifacts.size() << " files to " << out_dir << "\n";
+  return ExitCodeOf(r);
+}
+
 int ExitCodeOf(const job::JobResult& r) {
   for (const auto& w : r.warnings) std::cerr << "warning: " << w << "\n";
   switch (r.status) {

@@ -40,6 +40,9 @@ Problem LoadOrThrow(const std::string& path);
 // JobInputError becomes BadInput. Prints the job's report on stdout and its warnings on stderr.
 job::JobResult RunCliJob(const Problem& problem, const job::JobSpec& spec, const std::string& out_dir, bool quiet);
 
+// RunCliJob, then the report on stdout, "wrote N files to DIR" (unless quiet) and the exit code.
+int RunAndReport(const Problem& problem, const job::JobSpec& spec, const std::string& out_dir, bool quiet);
+
 // The exit code of a finished job (0, 130 cancelled, 3 check failed, 1 failed), after printing
 // its message.
 int ExitCodeOf(const job::JobResult& result);

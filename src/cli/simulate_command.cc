@@ -44,11 +44,7 @@ void AddSimulateCommand(CLI::App& app, std::vector<Command>& commands) {
     spec.kind = job::JobKind::kSimulate;
     spec.designs = a->designs;
     const std::string out_dir = a->out_dir.empty() ? "results/" + pr.name : a->out_dir;
-    const auto r = RunCliJob(pr, spec, out_dir, a->quiet);
-    std::cout << r.report;
-    if (r.status == job::JobStatus::kSucceeded && !a->quiet)
-      std::cout << "wrote " << r.artifacts.size() << " files to " << out_dir << "\n";
-    return ExitCodeOf(r);
+    return RunAndReport(pr, spec, out_dir, a->quiet);
   }});
 }
 
