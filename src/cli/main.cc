@@ -16,6 +16,11 @@ int main(int argc, char** argv) {
   AddExportCommand(app, commands);
   AddTuneCommand(app, commands);
   AddBenchCommand(app, commands);
+#ifndef GAINTUNE_NO_SERVICE
+  AddServeCommand(app, commands);
+  AddSubmitCommand(app, commands);
+  AddFetchCommand(app, commands);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
