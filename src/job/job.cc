@@ -80,7 +80,9 @@ class Emitter {
     e.time_s = Seconds();
     if (sink_) sink_(e);
   }
-  void Progress(const std::string& design, const tune::TuneResult& r, long budget) {
+  // seed: the tuner's (the event then carries its checkpoint); unset for bench runs.
+  void Progress(const std::string& design, const tune::TuneResult& r, long budget,
+                std::optional<std::uint64_t> seed = std::nullopt) {
     const double now = Seconds();
     if (have_progress_ && now - last_progress_ < kMinProgressInterval_s) return;
     have_progress_ = true;
@@ -92,6 +94,7 @@ class Emitter {
     e.budget = budget;
     e.best_objective = r.value.objective;
     e.feasible = r.feasible;
+    if (seed && !r.best_x.empty()) e.checkpoint = r.Checkpoint(*seed);
     Emit(std::move(e));
   }
   long count() const { return count_; }
@@ -350,7 +353,9 @@ void RunTune(Context& c, TunePlan& plan) {
     const auto& t = *d->tune;
     const Eigen::MatrixXd K0 = t.start == "given" ? t.start_K : plan.closed[t.start].K;
     c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
-    const tune::ProgressFn progress = [&](const tune::TuneResult& r) { c.emit.Progress(d->name, r, t.max_evaluations); };
+    const tune::ProgressFn progress = [&](const tune::TuneResult& r) {
+      c.emit.Progress(d->name, r, t.max_evaluations, t.seed);
+    };
     const auto it = c.spec.resume.find(d->name);
     const tune::TuneResult r = tune::RunTuner(*plan.objective, t, K0, progress, c.cancel.flag(),
                                               it == c.spec.resume.end() ? nullptr : &it->second);
@@ -363,6 +368,7 @@ void RunTune(Context& c, TunePlan& plan) {
     e.best_objective = r.value.objective;
     e.feasible = r.feasible;
     e.status = r.status;
+    if (!r.best_x.empty()) e.checkpoint = r.Checkpoint(t.seed);
     c.emit.Emit(std::move(e));
     if (r.interrupted || c.cancel.cancelled()) {
       interrupted = true;

@@ -221,11 +221,6 @@ void JobRunner::WatchdogLoop() {
           if (r->reason.compare_exchange_strong(expected, kWallLimit)) r->token.Cancel();
           continue;
         }
-        const double since = r->tuning_since_s.load();
-        if (options_.checkpoint_interval_s > 0 && r->tuning.load() && since >= 0 &&
-            t - since >= options_.checkpoint_interval_s) {
-          if (r->reason.compare_exchange_strong(expected, kCheckpoint)) r->token.Cancel();
-        }
       }
       if (stopping_ && running_.empty()) return;
     }
@@ -296,6 +291,7 @@ void JobRunner::RunOne(const store::JobRecord& rec) {
       return r != kNone && r != kUserCancel;
     };
     store::StoreSink sink(store_, id, scratch_root_, discard);
+    double last_checkpoint_save = Since(t0);
     const job::ProgressSink on_event = [&](const job::Event& e) {
       const int reason = run->reason.load();
       if (reason != kNone && reason != kUserCancel && e.kind != job::EventKind::kTunerProgress) return;
@@ -310,6 +306,22 @@ void JobRunner::RunOne(const store::JobRecord& rec) {
           metrics_.AddEvaluations(delta);
         } else {
           run->tuning = false;
+        }
+        if (e.checkpoint && reason == kNone) {
+          // The latest checkpoint of this tuner, saved at most every checkpoint_interval_s (and
+          // always when the tuner finishes), so that a crash loses at most that much tuning.
+          checkpoints[e.design] = *e.checkpoint;
+          const double now = Since(t0);
+          if (e.kind == job::EventKind::kDesignFinished ||
+              (options_.checkpoint_interval_s > 0 && now - last_checkpoint_save >= options_.checkpoint_interval_s)) {
+            last_checkpoint_save = now;
+            try {
+              store_.SaveCheckpoints(id, CheckpointsJson(checkpoints));
+              Event(id, {{"kind", "checkpoint_saved"}, {"checkpoints", CheckpointSummary(checkpoints)}});
+            } catch (const std::exception& x) {
+              LogLine("job " + id + ": cannot store its checkpoint: " + x.what());
+            }
+          }
         }
         json* row = nullptr;
         for (auto& d : progress["designs"])
@@ -347,7 +359,7 @@ void JobRunner::RunOne(const store::JobRecord& rec) {
     }
     const int reason = run->reason.load();
     for (const auto& [name, c] : result.checkpoints) checkpoints[name] = c;
-    if ((reason == kCheckpoint || reason == kShutdown) && thrown.empty()) {
+    if (reason == kShutdown && thrown.empty()) {
       if (!result.checkpoints.empty()) {
         try {
           store_.SaveCheckpoints(id, CheckpointsJson(checkpoints));
@@ -356,19 +368,16 @@ void JobRunner::RunOne(const store::JobRecord& rec) {
           LogLine("job " + id + ": cannot store its checkpoint: " + e.what());
         }
       }
-      if (reason == kShutdown) {
-        try {
-          store_.RequeueJob(id);
-        } catch (const std::exception& e) {
-          LogLine("job " + id + ": cannot re-queue it: " + e.what());
-        }
-        Event(id, {{"kind", "job_requeued"},
-                   {"message", std::string("the server is stopping; the job runs again when it starts") +
-                                   (checkpoints.empty() ? "" : ", from its checkpoint")}});
-        LogLine("job " + id + " re-queued (the server is stopping)");
-        break;
+      try {
+        store_.RequeueJob(id);
+      } catch (const std::exception& e) {
+        LogLine("job " + id + ": cannot re-queue it: " + e.what());
       }
-      continue;  // the next segment resumes the checkpoints
+      Event(id, {{"kind", "job_requeued"},
+                 {"message", std::string("the server is stopping; the job runs again when it starts") +
+                                 (checkpoints.empty() ? "" : ", from its checkpoint")}});
+      LogLine("job " + id + " re-queued (the server is stopping)");
+      break;
     }
     std::error_code ec;
     std::filesystem::remove_all(scratch, ec);

@@ -3,11 +3,10 @@
 // tuner's checkpoint in the store (every ServerOptions::checkpoint_interval_s and at a stop), so
 // that a job interrupted by a stop or a crash resumes from it when it runs again.
 //
-// Checkpoints: the job layer gives a tuner's checkpoint when its job is cancelled in checkpoint
-// mode. A worker therefore runs a tune job in segments: after checkpoint_interval_s of tuning it
-// cancels the job (checkpoint mode), stores the checkpoints, drops that segment's outputs and its
-// closing events, and runs the job again with JobSpec::resume. The job's events are the
-// concatenation of its segments' (numbered by the store), with "checkpoint_saved" between them.
+// Checkpoints: every tuner progress event carries the tuner's checkpoint (job::Event::checkpoint);
+// the worker saves the latest of each tuner to the store at most every checkpoint_interval_s while
+// the job runs, and at a stop (the job is cancelled in checkpoint mode and re-queued). A job that
+// runs again after a crash or a stop resumes its tuners from the stored checkpoints.
 #pragma once
 
 #include <atomic>

@@ -10,6 +10,7 @@
 
 #include "gaintune/io/problem_file.h"
 #include "gaintune/job/job.h"
+#include "gaintune/tune/objective.h"
 #include "test_util.h"
 
 namespace gaintune::job {
@@ -21,8 +22,10 @@ using ::testing::HasSubstr;
 
 // The tracking problem (tests/data/tracking_problem.json: optimum k1 = k2 = 1 under |u| <= 1,
 // rms(e) = sqrt(1 / 40)) with a tuner.
-Problem Tracking(const std::string& algorithm, long evaluations, double wall_s = 600, double tol = 0) {
+Problem Tracking(const std::string& algorithm, long evaluations, double wall_s = 600, double tol = 0,
+                 double horizon_s = 0) {
   Json j = gaintune::testing::TrackingProblem();
+  if (horizon_s > 0) j["simulation"]["horizon_s"] = horizon_s;
   j["simulation"]["cross_check"] = false;
   j["designs"].push_back({{"name", "tuned"}, {"method", "tune"}, {"algorithm", algorithm}, {"start", "start"},
                           {"max_evaluations", evaluations}, {"max_wall_time_s", wall_s}, {"bound_factor", 20},
@@ -285,20 +288,20 @@ TEST(Job, CancelWhileWritingWritesNothing) {
   EXPECT_TRUE(sink.files().empty());
 }
 
-TEST(Job, EveryTunerHonoursTheWallTimeLimit) {
+TEST(Tuners, EveryTunerHonoursTheWallTimeLimit) {
   // GT_NELDERMEAD with a 10 million budget and a 0.3 s limit (issue 18, item 1: it ran 52 s).
   for (const char* alg : {"GT_NELDERMEAD", "LN_COBYLA", "GN_ISRES", "ipopt"}) {
-    const Problem p = Tracking(alg, 10000000, 0.3, 1e-300);  // no convergence test ends it first
-    JobSpec spec;
-    spec.kind = JobKind::kTune;
-    io::MemorySink sink;
-    const JobResult r = RunJob(p, spec, sink);
-    ASSERT_EQ(r.status, JobStatus::kSucceeded) << alg << ": " << r.message;
-    const auto& t = *r.designs[1].tuning;
-    // One evaluation of this problem takes well under 0.1 s: the limit is seen at the next one.
-    EXPECT_LT(t.wall_time_s, 0.3 + 0.5) << alg;
-    EXPECT_LT(t.evaluations, 10000000) << alg;
-    if (std::string(alg) != "ipopt" && std::string(alg) != "LN_COBYLA") EXPECT_THAT(t.status, HasSubstr("max_wall_time_s reached")) << alg;
+    // 400 s horizons (a few ms an evaluation) and tiny tolerances: no convergence test ends it first.
+    const Problem p = Tracking(alg, 10000000, 0.3, 1e-300, 400);
+    tune::Objective objective(p);
+    const DesignSpec* d = p.FindDesign("tuned");
+    const tune::TuneResult r = tune::RunTuner(objective, *d->tune, p.FindDesign("start")->K);
+    // One evaluation takes well under 0.1 s: the limit is seen at the next one.
+    EXPECT_LT(r.wall_time_s, 0.3 + 0.5) << alg;
+    EXPECT_LT(r.evaluations, 10000000) << alg;
+    // COBYLA and Ipopt may stop earlier for reasons of their own (roundoff, convergence).
+    const std::string a = alg;
+    if (a == "GT_NELDERMEAD" || a == "GN_ISRES") EXPECT_THAT(r.status, HasSubstr("max_wall_time_s reached")) << alg;
   }
 }
 

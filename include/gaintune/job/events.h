@@ -6,10 +6,12 @@
 #pragma once
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "gaintune/core/vocabulary.h"
+#include "gaintune/tune/tuner.h"
 
 namespace gaintune::job {
 
@@ -37,6 +39,9 @@ struct Event {
   std::vector<std::string> artifacts;
   std::string status;
   std::string message;
+  // Tuner progress and a tuner's design_finished: where the tuner stands (best point, evaluations,
+  // wall time, start, seed), what JobSpec::resume continues: a store saves it to survive a crash.
+  std::optional<tune::TunerCheckpoint> checkpoint;
 };
 
 // Called on the job's thread, in sequence order. Must not throw.
