@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
+#include <sstream>
 
 #include "gaintune/metrics/stationary.h"
 #include "gaintune/road/iso8608.h"
@@ -23,7 +25,7 @@ std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_fina
     Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl, false);
     for (Eigen::Index i = 0; i < Acl.rows(); ++i) {
       const std::complex<double> z = eig.eigenvalues()(i);
-      if (L.discrete ? std::abs(z) >= 1 : z.real() >= 0) return std::nullopt;
+      if (!sim::StablePole(z, L.discrete)) return std::nullopt;
     }
   }
   Eigen::MatrixXd M = L.discrete ? Eigen::MatrixXd(Eigen::MatrixXd::Identity(Acl.rows(), Acl.cols()) - Acl)
@@ -55,6 +57,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   out->cross_check_max_rel_diff.reset();
   out->cross_check_engine.clear();
   out->cross_check_worst_metric.clear();
+  out->cross_check_note.clear();
   sim::LoopModel L = sim::BuildLoop(P, problem_.controller, K, sc.channel);
   const bool comfort = options.comfort && roles.body_acceleration >= 0 && !P.is_discrete();
   if (comfort)
@@ -76,8 +79,22 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
       sim::SimulationOptions other = sc.simulation;
       other.engine = out->status.engine == "exact" ? sim::Engine::kCvode : sim::Engine::kExact;
       ScenarioResult twin;
+      // A CVODE twin that cannot finish within its step bound is refused before it starts.
+      const double estimate = other.engine == sim::Engine::kCvode ? sim::CvodeStepEstimate(L, sc.input, other) : 0.0;
+      const long bound = sim::CvodeStepBound(sc.input, other);
+      if (estimate > static_cast<double>(bound)) {
+        std::ostringstream os;
+        os << "skipped: CVODE would need at least " << std::setprecision(3) << estimate
+           << " steps (sim::CvodeStepEstimate: the loop's fastest oscillation or sinusoidal input over the horizon), beyond its bound of "
+           << bound << " (SimulationOptions::max_total_steps + max_steps_per_breakpoint x breakpoints)";
+        out->cross_check_engine = "cvode";
+        out->cross_check_note = os.str();
+        return;
+      }
       twin.status = checker_.Simulate(L, sc.input, other, &twin.trajectory, sel);
       out->cross_check_engine = twin.status.engine;
+      if (!twin.status.ok)
+        out->cross_check_note = (twin.status.work_bound_reached ? "skipped: " : "failed: ") + twin.status.message;
       if (twin.status.ok) {
         ComputeScenarioMetrics(L, sc, &twin, options.known_stable, rms);
         const auto a = FlattenMetrics(*out), b = FlattenMetrics(twin);
@@ -101,7 +118,6 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   const sim::Trajectory& tr = out->trajectory;
   const int q = P.num_outputs();
   if (out->output_names != P.output_names) out->output_names = P.output_names;
-  out->outputs.assign(q, metrics::OutputMetrics{});
   out->output_computed.assign(q, false);
   out->peak_control_N.resize(0);
   out->rms_control_N.resize(0);
@@ -111,7 +127,15 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   out->max_dynamic_tyre_force_N.reset();
   out->max_tyre_load_ratio.reset();
   out->actuator_limit_reached = out->status.saturation_switches > 0;
-  if (!out->status.ok || tr.num_samples() == 0) return;
+  if (!out->status.ok || tr.num_samples() == 0) {
+    // No metrics from a run that did not finish (the samples before the failure are not the
+    // response): NaN, not the zeros of a default OutputMetrics.
+    metrics::OutputMetrics none;
+    none.peak = none.peak_time_s = none.rebound_percent = none.rms = none.final_deviation = NAN;
+    out->outputs.assign(q, none);
+    return;
+  }
+  out->outputs.assign(q, metrics::OutputMetrics{});
   const auto final_input = sc.input.FinalValue();
   std::optional<Eigen::VectorXd> steady;
   if (final_input) steady = SteadyRows(L, *final_input, known_stable);

@@ -39,8 +39,17 @@ void PutSettling(OJson& o, const char* key, const metrics::Settling& s) {
   o[std::string(key) + "_status"] = metrics::ToString(s.status);
 }
 
-OJson OutputJson(const metrics::OutputMetrics& m) {
+// The metrics of one output; `computed` false (a failed simulation, or an output a selective
+// evaluation left out): the same keys, every value null.
+OJson OutputJson(const metrics::OutputMetrics& m, bool computed) {
   OJson o;
+  if (!computed) {
+    for (const char* key : {"peak", "peak_time_s", "final_value", "settling_time_s", "settling_time_status",
+                            "settling_band", "settling_time_step_relative_s", "settling_time_step_relative_status",
+                            "overshoot_percent", "rebound_percent", "peak_over_input", "rms"})
+      o[key] = nullptr;
+    return o;
+  }
   o["peak"] = Num(m.peak);
   o["peak_time_s"] = Num(m.peak_time_s);
   o["final_value"] = Opt(m.final_value);
@@ -70,12 +79,16 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r) {
     o["message"] = r.status.message;
     o["failed_at_s"] = Num(r.status.failed_at_s);
     o["flag"] = r.status.flag;
+    o["work_bound_reached"] = r.status.work_bound_reached;
   }
   o["steps"] = r.status.steps;
   o["saturation_switches"] = r.status.saturation_switches;
   o["actuator_limit_reached"] = r.actuator_limit_reached;
   OJson outs = OJson::object();
-  for (size_t i = 0; i < r.outputs.size(); ++i) outs[r.output_names[i]] = OutputJson(r.outputs[i]);
+  for (size_t i = 0; i < r.outputs.size(); ++i) {
+    const bool computed = r.status.ok && (i >= r.output_computed.size() || r.output_computed[i]);
+    outs[r.output_names[i]] = OutputJson(r.outputs[i], computed);
+  }
   o["outputs"] = outs;
   o["peak_control_N"] = r.peak_control_N.size() ? Num(r.peak_control_N.maxCoeff()) : OJson(nullptr);
   o["rms_control_N"] = r.rms_control_N.size() ? Num(r.rms_control_N.maxCoeff()) : OJson(nullptr);
@@ -105,7 +118,8 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r) {
   if (!r.cross_check_engine.empty())
     o["cross_check"] = {{"engine", r.cross_check_engine},
                         {"max_rel_diff", Opt(r.cross_check_max_rel_diff)},
-                        {"worst_metric", r.cross_check_worst_metric}};
+                        {"worst_metric", r.cross_check_worst_metric},
+                        {"note", r.cross_check_note.empty() ? OJson(nullptr) : OJson(r.cross_check_note)}};
   return o;
 }
 
@@ -277,6 +291,9 @@ std::string ResultJson(const Problem& pr, const std::vector<DesignResult>& desig
                      {"rtol", sc.simulation.rtol},
                      {"atol_per_unit_input", sc.simulation.atol},
                      {"max_steps", sc.simulation.max_steps},
+                     {"max_total_steps", sc.simulation.max_total_steps},
+                     {"max_steps_per_breakpoint", sc.simulation.max_steps_per_breakpoint},
+                     {"max_wall_time_s", sc.simulation.max_wall_time_s},
                      {"settling_band", sc.step_metrics.settling_band}};
   prov["simulation"] = sims;
   prov["engines"] = "exact: matrix exponential per input piece (Eigen MatrixFunctions); cvode: SUNDIALS CVODES 6.4 BDF, dense, analytic Jacobian, root-found saturation switches";
@@ -303,16 +320,19 @@ std::string TrajectoryCsv(const Problem& pr, const ScenarioResult& r) {
   os << "\n";
   double next = -1;
   const int K = tr.num_samples();
+  // A failed run's samples past the failure are NaN; a trajectory shorter than its grid (no
+  // outputs filled) reads as NaN rather than out of bounds.
+  auto y = [&](int i, int k) { return i < tr.Y.rows() && k < tr.Y.cols() ? tr.Y(i, k) : NAN; };
   for (int k = 0; k < K; ++k) {
     if (pr.csv_step_s > 0 && k + 1 < K) {
       if (tr.t(k) + 1e-9 < next) continue;
       next = tr.t(k) + pr.csv_step_s;
     }
-    os << FormatNumber(tr.t(k)) << "," << FormatNumber(tr.s(k));
-    for (int i = 0; i < q; ++i) os << "," << FormatNumber(tr.Y(i, k));
-    for (int i = n; i < nz; ++i) os << "," << FormatNumber(tr.Y(q + i, k));
-    for (int i = 0; i < tr.U.rows(); ++i) os << "," << FormatNumber(tr.U(i, k));
-    if (weighted) os << "," << FormatNumber(tr.Y(rows - 1, k));
+    os << FormatNumber(tr.t(k)) << "," << FormatNumber(k < tr.s.size() ? tr.s(k) : NAN);
+    for (int i = 0; i < q; ++i) os << "," << FormatNumber(y(i, k));
+    for (int i = n; i < nz; ++i) os << "," << FormatNumber(y(q + i, k));
+    for (int i = 0; i < tr.U.rows(); ++i) os << "," << FormatNumber(k < tr.U.cols() ? tr.U(i, k) : NAN);
+    if (weighted) os << "," << FormatNumber(y(rows - 1, k));
     os << "\n";
   }
   return os.str();

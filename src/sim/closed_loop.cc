@@ -195,6 +195,11 @@ Eigen::MatrixXd ClosedLoopMatrix(const plant::StateSpace& plant, const Controlle
   return Acl;
 }
 
+bool StablePole(std::complex<double> z, bool discrete) {
+  if (!std::isfinite(z.real()) || !std::isfinite(z.imag())) return false;
+  return discrete ? std::abs(z) < 1 - kStabilityMargin : z.real() < -kStabilityMargin * std::max(1.0, std::abs(z));
+}
+
 PoleReport ClosedLoopPoles(const plant::StateSpace& plant, const ControllerStructure& s,
                            const Eigen::MatrixXd& K) {
   const Eigen::MatrixXd Acl = ClosedLoopMatrix(plant, s, K);
@@ -224,7 +229,8 @@ PoleReport ClosedLoopPoles(const plant::StateSpace& plant, const ControllerStruc
     sorted.damping_ratios[i] = r.damping_ratios[idx[i]];
     sorted.natural_frequencies_rad_s[i] = r.natural_frequencies_rad_s[idx[i]];
   }
-  sorted.stable = plant.is_discrete() ? r.spectral_radius < 1 : r.spectral_abscissa < 0;
+  sorted.stable = true;
+  for (const auto& z : r.poles) sorted.stable = sorted.stable && StablePole(z, plant.is_discrete());
   return sorted;
 }
 

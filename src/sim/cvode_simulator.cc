@@ -5,6 +5,7 @@
 // switches are located by CVODE's root finding on u_lin -/+ limit, followed by CVodeReInit.
 // CVODE steps on its own (CV_ONE_STEP); the output grid is read off its interpolating
 // polynomial after each step.
+#include <chrono>
 #include <cmath>
 #include <sstream>
 #include <vector>
@@ -131,11 +132,29 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   SimulationStatus st;
   st.engine = "cvode";
   Impl& im = *impl_;
+  int K = 0;                // grid samples, once the grid is made
+  int filled = 0;           // grid samples 0..filled are done
+  bool grid_ready = false;
+  // s, ds and the outputs on the grid (a failed run: NaN after the last sample reached, so the
+  // trajectory a caller writes shows where the run stopped).
+  auto finish = [&]() {
+    traj->s.resize(K);
+    traj->ds.resize(K);
+    for (int k = 0; k < K; ++k) {
+      traj->s(k) = input.Value(traj->t(k));
+      traj->ds(k) = input.Derivative(traj->t(k));
+    }
+    FillOutputs(model, traj, selection);
+  };
   auto fail = [&](const std::string& msg, int flag, double t) {
     st.ok = false;
     st.message = msg;
     st.flag = flag;
     st.failed_at_s = t;
+    if (grid_ready) {
+      traj->xi.rightCols(K - filled - 1).setConstant(NAN);
+      finish();
+    }
     return st;
   };
   if (model.discrete) return fail("CVODE integrates continuous-time loops only", 0, 0);
@@ -188,9 +207,10 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   const long Kl = static_cast<long>(std::ceil(options.horizon_s / options.output_step_s - 1e-9));
   traj->t.resize(Kl + 1);
   for (long k = 0; k <= Kl; ++k) traj->t(k) = std::min(k * options.output_step_s, options.horizon_s);
-  const int K = static_cast<int>(Kl + 1);
+  K = static_cast<int>(Kl + 1);
   traj->xi.resize(N, K);
   traj->xi.col(0).setZero();
+  grid_ready = true;
   const double eps = 1e-9 * options.output_step_s;
 
   double t = 0;
@@ -206,7 +226,6 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   // interpolation but cost a call with its checks per sample (about 0.2 us, more than a step of
   // a small loop when the grid is fine). The polynomial is evaluated from its derivatives at the
   // step's end, x(t) = sum_j x^(j)(t_n) (t - t_n)^j / j!, which is the same polynomial.
-  int filled = 0;  // grid samples 0..filled are done
   std::vector<N_Vector>& dky = im.dky;
   auto fill_to = [&](double t_end) -> bool {
     if (filled + 1 >= K || traj->t(filled + 1) > t_end + eps) return true;
@@ -238,6 +257,35 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
     }
     return true;
   };
+  // The run's work bounds: every CVode call below takes one internal step (CV_ONE_STEP), so
+  // counting calls counts steps over all pieces and restarts; the clock is read every 256.
+  const auto started = std::chrono::steady_clock::now();
+  long taken = 0;
+  const long max_taken = CvodeStepBound(input, options);
+  auto bound_reached = [&](double at) -> bool {
+    std::string why;
+    if (taken >= max_taken) {
+      std::ostringstream os;
+      os << "CVODE stopped at its work bound of " << max_taken
+         << " steps (SimulationOptions::max_total_steps + max_steps_per_breakpoint x breakpoints) at t = " << at
+         << " s of " << options.horizon_s << " s: the loop is too fast for CVODE over this horizon";
+      why = os.str();
+    } else if ((taken & 255) == 0 && taken > 0) {
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+      if (wall > options.max_wall_time_s) {
+        std::ostringstream os;
+        os << "CVODE stopped at its wall-time bound of " << options.max_wall_time_s
+           << " s (SimulationOptions::max_wall_time_s) after " << taken << " steps at t = " << at << " s of "
+           << options.horizon_s << " s";
+        why = os.str();
+      }
+    }
+    if (why.empty()) return false;
+    st.steps = taken;
+    st.work_bound_reached = true;
+    fail(why, 0, at);
+    return true;
+  };
   while (filled + 1 < K) {
     const int nxt = piece + 1;
     const double brk = nxt < P ? pieces[nxt].start_s : INFINITY;
@@ -252,12 +300,13 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
     const double stop = std::min(brk, options.horizon_s);
     if ((flag = CVodeSetStopTime(im.mem, stop)) != CV_SUCCESS) return fail(Call("CVodeSetStopTime", flag), flag, t);
     double tret = t;
+    if (bound_reached(t)) return st;
+    ++taken;
     flag = CVode(im.mem, stop, im.y, &tret, CV_ONE_STEP);
     if (flag < 0) {
       long nst = 0;
       CVodeGetNumSteps(im.mem, &nst);
       st.steps += nst;
-      traj->xi.rightCols(K - filled - 1).setConstant(NAN);
       return fail(Call("CVode", flag), flag, tret);
     }
     if (flag == CV_ROOT_RETURN) {
@@ -296,13 +345,7 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   long nst = 0;
   CVodeGetNumSteps(im.mem, &nst);
   if (std::abs(t - options.horizon_s) > eps) st.steps += nst;  // not yet counted at the horizon stop
-  traj->s.resize(K);
-  traj->ds.resize(K);
-  for (int k = 0; k < K; ++k) {
-    traj->s(k) = input.Value(traj->t(k));
-    traj->ds(k) = input.Derivative(traj->t(k));
-  }
-  FillOutputs(model, traj, selection);
+  finish();
   return st;
 }
 

@@ -16,8 +16,11 @@
 // between calls while Acl, bcl and the grid step are unchanged (several scenarios of one
 // candidate share them). Partial steps at breakpoints off the grid use one exponential each.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <deque>
+#include <sstream>
+#include <string>
 
 #include <unsupported/Eigen/MatrixFunctions>
 
@@ -35,6 +38,26 @@ constexpr int kRowBlock = 64;
 constexpr int kRowBlockLog2 = 6;
 // Runs shorter than this are stepped one sample at a time (the stacked rows would not pay off).
 constexpr int kShortRun = 16;
+
+// The wall-time bound of one run (SimulationOptions::max_wall_time_s), read every `every` calls.
+class WallClock {
+ public:
+  WallClock(double limit_s, long every) : start_(std::chrono::steady_clock::now()), limit_(limit_s), every_(every) {}
+  bool Over() {
+    if (++calls_ % every_ != 0) return false;
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count() > limit_;
+  }
+  std::string Message(const char* engine, double at, double horizon) const {
+    std::ostringstream os;
+    os << "the " << engine << " engine stopped at its wall-time bound of " << limit_
+       << " s (SimulationOptions::max_wall_time_s) at t = " << at << " s of " << horizon << " s";
+    return os.str();
+  }
+ private:
+  std::chrono::steady_clock::time_point start_;
+  double limit_;
+  long every_, calls_ = 0;
+};
 
 // Input-generator states appended to xi: p, c1 (always) and a sin(theta), a cos(theta).
 int AugmentedSize(int N, bool sinusoid) { return N + (sinusoid ? 4 : 2); }
@@ -354,7 +377,16 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
     traj->xi.resize(N, K);
     traj->xi.col(0).setZero();
     Eigen::VectorXd u(model.num_inputs());
+    WallClock clock(options.max_wall_time_s, 4096);
     for (int k = 0; k + 1 < K; ++k) {
+      if (clock.Over()) {
+        st.ok = false;
+        st.work_bound_reached = true;
+        st.failed_at_s = traj->t(k);
+        st.message = clock.Message("discrete", traj->t(k), options.horizon_s);
+        traj->xi.rightCols(K - k - 1).setConstant(NAN);
+        break;
+      }
       u.noalias() = model.Cu * traj->xi.col(k);
       u += model.du * traj->s(k);
       if (model.saturates()) u = u.cwiseMax(-model.umax).cwiseMin(model.umax);
@@ -362,7 +394,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
       traj->xi.col(k + 1).noalias() += model.Bu * u;
       traj->xi.col(k + 1) += model.b0 * traj->s(k);
     }
-    st.steps = K - 1;
+    if (st.ok) st.steps = K - 1;
     // Discrete signals have no derivative term.
     traj->ds.setZero();
     FillOutputs(model, traj, selection);
@@ -426,7 +458,10 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
   };
 
   int k = 0;
+  WallClock clock(options.max_wall_time_s, 64);
+  bool timed_out = false;
   while (k + 1 < K) {
+    if (clock.Over()) { timed_out = true; break; }
     const double t = traj->t(k);
     const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
     if (brk0 <= t + eps) { ++piece; continue; }
@@ -446,7 +481,13 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
     ++k;
     if (!xi.allFinite()) break;
   }
-  if (k + 1 < K || !traj->xi.col(K - 1).allFinite()) {
+  if (timed_out) {
+    st.ok = false;
+    st.work_bound_reached = true;
+    st.failed_at_s = traj->t(k);
+    st.message = clock.Message("exact", traj->t(k), options.horizon_s);
+    traj->xi.rightCols(K - k - 1).setConstant(NAN);
+  } else if (k + 1 < K || !traj->xi.col(K - 1).allFinite()) {
     // Overflow: report the first grid time whose state is not finite, NaN from there on.
     int bad = 1;
     while (bad < K && traj->xi.col(bad).allFinite()) ++bad;
@@ -611,7 +652,17 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
 
   sample(0);
   int k = 0;
+  WallClock clock(options.max_wall_time_s, 64);
   while (k + 1 < K && finite) {
+    if (clock.Over()) {
+      st.ok = false;
+      st.work_bound_reached = true;
+      st.failed_at_s = traj->t(k);
+      st.message = clock.Message("exact", traj->t(k), options.horizon_s);
+      if (ry > 0) traj->Y.rightCols(K - k - 1).setConstant(NAN);
+      if (ru > 0) traj->U.rightCols(K - k - 1).setConstant(NAN);
+      return st;
+    }
     const double t = traj->t(k);
     const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
     if (brk0 <= t + eps) { ++piece; continue; }

@@ -1,6 +1,7 @@
 #include "gaintune/sim/simulator.h"
 
 #include <cmath>
+#include <complex>
 #include <sstream>
 #include <stdexcept>
 
@@ -34,6 +35,48 @@ void SimulationOptions::Validate() const {
   if (!(rtol > 0 && rtol <= 1e-2)) fail("rtol", rtol, "in (0, 1e-2]");
   if (!(std::isfinite(atol) && atol > 0)) fail("atol", atol, "> 0");
   if (max_steps <= 0) fail("max_steps", static_cast<double>(max_steps), "> 0");
+  if (max_total_steps <= 0) fail("max_total_steps", static_cast<double>(max_total_steps), "> 0");
+  if (max_steps_per_breakpoint < 0) fail("max_steps_per_breakpoint", static_cast<double>(max_steps_per_breakpoint), ">= 0");
+  if (!(max_wall_time_s > 0)) fail("max_wall_time_s", max_wall_time_s, "> 0");
+}
+
+long CvodeStepBound(const road::Signal& input, const SimulationOptions& options) {
+  long breakpoints = 0;
+  for (const auto& p : input.pieces())
+    if (p.start_s > 0 && p.start_s < options.horizon_s) ++breakpoints;
+  const double bound = static_cast<double>(options.max_total_steps) +
+                       static_cast<double>(options.max_steps_per_breakpoint) * static_cast<double>(breakpoints);
+  return bound >= 9e18 ? static_cast<long>(9e18) : static_cast<long>(bound);
+}
+
+double CvodeStepEstimate(const LoopModel& model, const road::Signal& input, const SimulationOptions& options) {
+  if (model.discrete || model.num_states() == 0) return 0;
+  Eigen::MatrixXd Acl;
+  Eigen::VectorXd bcl;
+  model.Linear(&Acl, &bcl, nullptr, nullptr);
+  if (!Acl.allFinite() || !bcl.allFinite()) return INFINITY;
+  const double T = options.horizon_s;
+  const double decades = std::log(1 / options.rtol);  // e-folds a mode lasts above the tolerance
+  double steps = 0;
+  Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl, false);
+  if (eig.info() != Eigen::Success) return 0;  // no estimate: the run's own bounds apply
+  for (Eigen::Index i = 0; i < Acl.rows(); ++i) {
+    const std::complex<double> z = eig.eigenvalues()(i);
+    const double lasts = z.real() < 0 ? std::min(T, decades / -z.real()) : T;
+    steps = std::max(steps, std::abs(z.imag()) * lasts);
+  }
+  // Sinusoidal input pieces: the right-hand side oscillates with them, and CVODE resolves them
+  // whatever the size of the response (a 1e15 Hz sine whose response is below atol still takes
+  // its steps).
+  const auto& pieces = input.pieces();
+  double forced = 0;  // pieces are disjoint in time: their steps add up
+  for (size_t p = 0; p < pieces.size(); ++p) {
+    const road::SignalPiece& pc = pieces[p];
+    if (pc.amplitude == 0 || pc.omega == 0 || pc.start_s >= T) continue;
+    const double end = p + 1 < pieces.size() ? std::min(pieces[p + 1].start_s, T) : T;
+    forced += std::abs(pc.omega) * (end - pc.start_s);
+  }
+  return std::max(steps, forced);
 }
 
 int Trajectory::RowIndex(int row) const {

@@ -19,7 +19,9 @@ struct ScenarioResult {
   std::string name;
   sim::SimulationStatus status;
   std::vector<std::string> output_names;           // plant outputs
-  std::vector<metrics::OutputMetrics> outputs;     // one per plant output
+  // One per plant output. A failed simulation has no metrics: every number is NaN (null in
+  // result.json) and output_computed is false.
+  std::vector<metrics::OutputMetrics> outputs;
   std::vector<bool> output_computed;               // false: left out by a selective evaluation
   Eigen::VectorXd peak_control_N, rms_control_N;   // per actuator (empty: not computed)
   std::optional<double> rms_body_acceleration;     // m/s^2
@@ -33,6 +35,10 @@ struct ScenarioResult {
   std::optional<double> cross_check_max_rel_diff;
   std::string cross_check_engine;
   std::string cross_check_worst_metric;
+  // Why the cross-check has no difference (empty when it ran): "skipped: ..." when CVODE could
+  // not finish within its work bounds (refused up front by sim::CvodeStepEstimate, or stopped at
+  // SimulationOptions::max_total_steps / max_wall_time_s), "failed: ..." for another failure.
+  std::string cross_check_note;
   sim::Trajectory trajectory;                      // kept when asked
 };
 

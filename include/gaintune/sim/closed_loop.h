@@ -69,6 +69,15 @@ LoopModel BuildLoop(const plant::StateSpace& plant, const ControllerStructure& s
 void AppendOutputFilter(LoopModel* loop, int row, const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
                         const Eigen::MatrixXd& C, const std::string& name);
 
+// Asymptotic stability with a margin, one rule for every caller (the problem loader's
+// stabilisability test uses the same 1e-12): a continuous pole s is stable when
+//   Re(s) < -kStabilityMargin max(1, |s|),
+// a discrete pole z when |z| < 1 - kStabilityMargin. A pole on the imaginary axis (or the unit
+// circle) to within rounding, e.g. an undamped oscillator whose eigenvalues come out as
+// -1e-17 +/- 2i, is not stable: its response never settles and it has no final value.
+constexpr double kStabilityMargin = 1e-12;
+bool StablePole(std::complex<double> pole, bool discrete);
+
 // Poles of the linear closed loop A - B K on z (discrete: eigenvalues of the update matrix);
 // integrators with a zero gain column are left out, as in BuildLoop.
 struct PoleReport {
@@ -77,7 +86,7 @@ struct PoleReport {
   std::vector<double> natural_frequencies_rad_s;
   double spectral_abscissa = 0;                // max Re(s) (continuous) / of ln(z)/Ts (discrete)
   double spectral_radius = 0;                  // discrete: max |z|
-  bool stable = false;
+  bool stable = false;                         // every pole StablePole (with the margin above)
 };
 PoleReport ClosedLoopPoles(const plant::StateSpace& plant, const ControllerStructure& structure,
                            const Eigen::MatrixXd& K);

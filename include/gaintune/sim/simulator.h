@@ -28,7 +28,19 @@ struct SimulationOptions {
   Engine engine = Engine::kAuto;
   double rtol = 1e-10;          // CVODE relative tolerance, in (0, 1e-2]
   double atol = 1e-14;          // CVODE absolute tolerance per unit of input amplitude, > 0
-  long max_steps = 500000;      // CVODE internal steps per call, > 0
+  long max_steps = 500000;      // CVODE internal steps per call to CVode, > 0
+  // Work bounds of one whole simulation (every piece, restart and saturation switch): reaching
+  // one ends the run with a failed status whose work_bound_reached is set (never a hang).
+  //   CVODE internal steps over the run: at most
+  //     max_total_steps + max_steps_per_breakpoint x (input breakpoints within the horizon),
+  //     because CVODE restarts at every breakpoint (order 1, a small first step). A smooth 10 s
+  //     scenario needs a few thousand steps; the kubota ISO 8608 field road (30 s, a breakpoint
+  //     per profile sample) about 1.3e6; 1e6 steps of a small loop take one to two seconds. The
+  //     exact and discrete engines take one step per grid sample (bounded by the grid).
+  //   max_wall_time_s: wall time of the run, every engine (checked every few hundred steps).
+  long max_total_steps = 1000000;      // > 0
+  long max_steps_per_breakpoint = 100;  // >= 0
+  double max_wall_time_s = 60;         // > 0
   void Validate() const;        // throws "SimulationOptions::rtol = -1e-06 must be > 0"
 };
 
@@ -63,7 +75,25 @@ struct SimulationStatus {
   int flag = 0;           // failure: the library's return flag
   long steps = 0;         // CVODE internal steps, or exact-engine propagation steps
   int saturation_switches = 0;
+  // Failure: the run stopped at its step bound (SimulationOptions::max_total_steps and
+  // max_steps_per_breakpoint) or at max_wall_time_s: the loop's dynamics are too fast for the
+  // engine over the horizon.
+  bool work_bound_reached = false;
 };
+
+// The CVODE step bound of one run: max_total_steps + max_steps_per_breakpoint x the input's
+// breakpoints within (0, horizon).
+long CvodeStepBound(const road::Signal& input, const SimulationOptions& options);
+
+// A lower estimate of the CVODE steps a linear continuous loop needs over the horizon, assuming
+// every mode is excited: BDF must resolve every oscillation while it lasts, at no fewer than one
+// step per radian (h w <= 1; at rtol 1e-10 it takes tens per radian). A mode s = -a + i w lasts
+// min(horizon, ln(1 / rtol) / a) (until it decays below the tolerance); a sinusoidal input piece
+// of frequency w costs w times its duration within the horizon (CVODE resolves the forcing even
+// when the response is below its tolerance). Real modes (however stiff) add nothing: BDF steps
+// over their transients. Measured: the A21 = -1e8 oscillator (w = 1e4, 10 s, estimate 1e5)
+// takes about 1.45e6 steps at rtol 1e-10. Returns steps (may be inf).
+double CvodeStepEstimate(const LoopModel& model, const road::Signal& input, const SimulationOptions& options);
 
 // Fills Y and U from xi, s and ds; shared by every engine so all produce the same rows
 // (selection: only the selected rows, and U when asked or the loop saturates).
