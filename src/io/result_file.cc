@@ -200,6 +200,22 @@ OJson TuningJson(const TuningReport& t) {
                    {"feasible", static_cast<bool>(t.history_feasible[i])}});
   }
   o["history"] = h;
+  // Enough to continue the run (gaintune tune --resume): the best point's scaled variables
+  // x = ln(K / K0) over the free entries of the start gain, the evaluations and wall time used.
+  if (!t.checkpoint_x.empty()) {
+    OJson x = OJson::array();
+    for (double v : t.checkpoint_x) x.push_back(Num(v));
+    o["checkpoint"] = {{"x", x},
+                       {"evaluations", t.evaluations},
+                       {"wall_time_s", Num(t.wall_time_s)},
+                       {"start_index", t.checkpoint_start_index},
+                       {"seed", t.seed},
+                       {"objective", Num(t.best_objective)},
+                       {"feasible", t.feasible}};
+  }
+  if (t.resumed_from_evaluations)
+    o["resumed_from"] = {{"evaluations", *t.resumed_from_evaluations},
+                         {"objective", Num(t.resumed_from_objective.value_or(NAN))}};
   return o;
 }
 
@@ -219,7 +235,7 @@ std::string ResultJson(const Problem& pr, const std::vector<DesignResult>& desig
                     {"description", pr.description},
                     {"file", pr.source_path},
                     {"sha256", pr.source_sha256},
-                    {"plant_type", pr.plant_type},
+                    {"plant_type", ToString(pr.plant_type)},
                     {"discrete_sample_time_s", pr.plant.sample_time_s ? Num(*pr.plant.sample_time_s) : OJson(nullptr)}};
   OJson coords = OJson::array();
   const auto names = pr.controller.CoordinateNames(pr.plant);

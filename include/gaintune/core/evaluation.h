@@ -2,6 +2,7 @@
 // An Evaluator keeps its simulators (and their memory) for many candidates.
 #pragma once
 
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -77,6 +78,15 @@ struct TuningReport {
   std::vector<double> history_best_objective;
   std::vector<bool> history_feasible;
   std::vector<std::string> engines;
+  // Where the run stood at its end, for a resume (tune::TunerCheckpoint): the best point's scaled
+  // variables and the start it was on. The best objective and feasibility are those above.
+  std::vector<double> checkpoint_x;
+  int checkpoint_start_index = 0;
+  // Set when the run continued a checkpoint: its evaluations and best objective then.
+  std::optional<long> resumed_from_evaluations;
+  std::optional<double> resumed_from_objective;
+  double best_objective = NAN;
+  bool feasible = false;
 };
 
 struct DesignResult {
