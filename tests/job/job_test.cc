@@ -296,8 +296,9 @@ TEST(Tuners, EveryTunerHonoursTheWallTimeLimit) {
     tune::Objective objective(p);
     const DesignSpec* d = p.FindDesign("tuned");
     const tune::TuneResult r = tune::RunTuner(objective, *d->tune, p.FindDesign("start")->K);
-    // One evaluation takes well under 0.1 s: the limit is seen at the next one.
-    EXPECT_LT(r.wall_time_s, 0.3 + 0.5) << alg;
+    // The limit is seen at the next evaluation (milliseconds here; generous for sanitizer builds
+    // on a loaded machine: before the fix GT_NELDERMEAD ran its 10 million evaluations).
+    EXPECT_LT(r.wall_time_s, 0.3 + 20) << alg;
     EXPECT_LT(r.evaluations, 10000000) << alg;
     // COBYLA and Ipopt may stop earlier for reasons of their own (roundoff, convergence).
     const std::string a = alg;
