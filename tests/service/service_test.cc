@@ -349,8 +349,11 @@ TEST(ServiceDurability, KillNineKeepsFinishedJobsAndResumesTheRunningOneFromItsC
   const json doc = Request(port, "GET", "/api/v1/jobs/" + running + "/result").Json();
   for (const auto& d : doc["designs"])
     if (d["name"] == "isres") {
-      EXPECT_TRUE(d["tuning"].contains("resumed_from")) << d["tuning"].dump();
-      EXPECT_EQ(d["tuning"]["evaluations"], 60000);
+      ASSERT_TRUE(d["tuning"].contains("resumed_from")) << d["tuning"].dump();
+      // The budget is spent once (checkpoint + rest), never more. ISRES may end a few
+      // evaluations early on a tolerance, depending on where the checkpoint stood.
+      EXPECT_LE(d["tuning"]["evaluations"].get<long>(), 60000);
+      EXPECT_GT(d["tuning"]["evaluations"].get<long>(), d["tuning"]["resumed_from"]["evaluations"].get<long>());
     }
   // Nothing duplicated.
   EXPECT_EQ(Request(port, "GET", "/api/v1/jobs").Json()["jobs"].size(), 2u);
