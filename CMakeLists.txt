@@ -71,6 +71,11 @@ if(NOT GAINTUNE_BUILD_SERVICE)
 endif()
 add_library(gaintune ${GAINTUNE_SOURCES} ${PROJECT_BINARY_DIR}/generated/version.cc)
 add_library(gaintune::gaintune ALIAS gaintune)
+if(GAINTUNE_SANITIZE)
+  # A sanitized static library needs the sanitizer runtimes wherever it is linked (the installed
+  # package's consumers too).
+  target_link_options(gaintune INTERFACE -fsanitize=address,undefined)
+endif()
 target_include_directories(gaintune
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${PROJECT_SOURCE_DIR}/src)
