@@ -121,7 +121,8 @@ if(GAINTUNE_BUILD_TESTS)
   # scratch prefix, configure, build and run the consumer against it.
   add_test(NAME consumer_project
            COMMAND bash ${PROJECT_SOURCE_DIR}/examples/consumer/run_test.sh ${PROJECT_BINARY_DIR}
-                   ${PROJECT_SOURCE_DIR} ${CMAKE_COMMAND} ${CMAKE_CXX_COMPILER})
+                   ${PROJECT_SOURCE_DIR} ${CMAKE_COMMAND} ${CMAKE_CXX_COMPILER}
+                   "$<$<BOOL:${GAINTUNE_SANITIZE}>:-fsanitize=address,undefined -fno-omit-frame-pointer>")
   set_tests_properties(consumer_project PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
 endif()
 

@@ -2,9 +2,9 @@
 # The consumer test (ctest consumer_project): installs the built gaintune into a scratch prefix,
 # builds examples/consumer against the installed package and runs it on tracking.json; checks
 # the tuned gain against the closed form k = (1, 1) (see tracking.json's description).
-# Usage: run_test.sh BUILD_DIR SOURCE_DIR CMAKE CXX
+# Usage: run_test.sh BUILD_DIR SOURCE_DIR CMAKE CXX [CXXFLAGS]  (the sanitizer flags of a sanitized build)
 set -euo pipefail
-build="$1" src="$2" cmake="$3" cxx="$4"
+build="$1" src="$2" cmake="$3" cxx="$4" flags="${5:-}"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 "$cmake" --install "$build" --prefix "$work/prefix" >/dev/null
@@ -16,7 +16,7 @@ if grep -rlE '#include *<(nlopt|cvode|sundials|Ip|boost|sqlite|libpq|nlohmann)' 
   exit 1
 fi
 "$cmake" -S "$src/examples/consumer" -B "$work/build" -DCMAKE_PREFIX_PATH="$work/prefix" \
-  -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS="$flags" >/dev/null
 "$cmake" --build "$work/build" -j2 >/dev/null
 out="$("$work/build/tune_tracking" "$src/examples/consumer/tracking.json")"
 echo "$out" | tail -3
