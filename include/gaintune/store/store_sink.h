@@ -16,8 +16,8 @@ namespace gaintune::store {
 class StoreSink : public io::OutputSink {
  public:
   // scratch_root: a folder for the scratch space (a fresh subfolder is made in it). discard: when
-  // it returns true at Commit(), the set is dropped instead of stored (a checkpoint segment of
-  // the service whose outputs are not wanted).
+  // it returns true at Commit(), the set is dropped instead of stored (a job stopped by a server
+  // shutdown: it is re-queued and its outputs are not wanted).
   StoreSink(Store& store, std::string job_id, std::string scratch_root, std::function<bool()> discard = {});
   ~StoreSink() override;
   void Begin() override;
