@@ -266,7 +266,7 @@ void JobRunner::RunOne(const store::JobRecord& rec) {
                                                : "resumes its tuners from the stored checkpoint"}});
   json progress = json::parse(rec.progress_json.empty() ? "{\"designs\":[]}" : rec.progress_json);
 
-  for (int segment = 0;; ++segment) {
+  do {  // one pass; `break` leaves it early (a shutdown re-queues the job)
     auto run = std::make_shared<Running>();
     run->started = t0;
     {
@@ -295,7 +295,6 @@ void JobRunner::RunOne(const store::JobRecord& rec) {
     const job::ProgressSink on_event = [&](const job::Event& e) {
       const int reason = run->reason.load();
       if (reason != kNone && reason != kUserCancel && e.kind != job::EventKind::kTunerProgress) return;
-      if (segment > 0 && e.kind == job::EventKind::kJobStarted) return;
       bool progressed = false;
       if (e.kind == job::EventKind::kTunerProgress || e.kind == job::EventKind::kDesignFinished) {
         if (e.kind == job::EventKind::kTunerProgress) {
@@ -409,8 +408,7 @@ void JobRunner::RunOne(const store::JobRecord& rec) {
           break;
       }
     }
-    break;
-  }
+  } while (false);
   std::error_code ec;
   std::filesystem::remove_all(scratch, ec);
 }
