@@ -12,16 +12,43 @@ endif()
 option(GAINTUNE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GAINTUNE_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" ON)
 option(GAINTUNE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(GAINTUNE_TSAN "Build with ThreadSanitizer (.ci/tsan.sh: the service tests)" OFF)
+option(GAINTUNE_BUILD_FUZZ "Build the libFuzzer targets of fuzz/ (clang, with GAINTUNE_SANITIZE)" OFF)
+# Which test executables: all (gaintune_tests + gaintune_service_tests + consumer_project) or
+# service (gaintune_service_tests only: the ThreadSanitizer build).
+set(GAINTUNE_TEST_SET "all" CACHE STRING "all | service")
+set_property(CACHE GAINTUNE_TEST_SET PROPERTY STRINGS all service)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
   set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
 endif()
 
-if(GAINTUNE_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
-  add_link_options(-fsanitize=address,undefined)
+# Sanitizer builds: the flags every object is compiled with, and the link options that every
+# binary (and the installed package's consumers) needs.
+set(GAINTUNE_SANITIZER_COMPILE "")
+set(GAINTUNE_SANITIZER_LINK "")
+if(GAINTUNE_SANITIZE AND GAINTUNE_TSAN)
+  message(FATAL_ERROR "GAINTUNE_SANITIZE (ASan+UBSan) and GAINTUNE_TSAN cannot be combined")
 endif()
+if(GAINTUNE_SANITIZE)
+  set(GAINTUNE_SANITIZER_COMPILE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  set(GAINTUNE_SANITIZER_LINK -fsanitize=address,undefined)
+elseif(GAINTUNE_TSAN)
+  set(GAINTUNE_SANITIZER_COMPILE -fsanitize=thread -fno-omit-frame-pointer)
+  set(GAINTUNE_SANITIZER_LINK -fsanitize=thread)
+endif()
+if(GAINTUNE_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang" OR NOT GAINTUNE_SANITIZE)
+    message(FATAL_ERROR "GAINTUNE_BUILD_FUZZ needs clang and GAINTUNE_SANITIZE=ON: "
+                        "CC=clang-14 CXX=clang++-14 cmake -DGAINTUNE_SANITIZE=ON -DGAINTUNE_BUILD_FUZZ=ON "
+                        "(apt-get install -y clang-14 libclang-rt-14-dev)")
+  endif()
+  # Coverage instrumentation for libFuzzer in every object; only the fuzz targets link its main.
+  list(APPEND GAINTUNE_SANITIZER_COMPILE -fsanitize=fuzzer-no-link)
+endif()
+add_compile_options(${GAINTUNE_SANITIZER_COMPILE})
+add_link_options(${GAINTUNE_SANITIZER_LINK})
 
 # Every dependency is a Debian 12 package; a missing one stops here naming the package.
 macro(gaintune_require pkg debian)
@@ -71,10 +98,10 @@ if(NOT GAINTUNE_BUILD_SERVICE)
 endif()
 add_library(gaintune ${GAINTUNE_SOURCES} ${PROJECT_BINARY_DIR}/generated/version.cc)
 add_library(gaintune::gaintune ALIAS gaintune)
-if(GAINTUNE_SANITIZE)
+if(GAINTUNE_SANITIZER_LINK)
   # A sanitized static library needs the sanitizer runtimes wherever it is linked (the installed
   # package's consumers too).
-  target_link_options(gaintune INTERFACE -fsanitize=address,undefined)
+  target_link_options(gaintune INTERFACE ${GAINTUNE_SANITIZER_LINK})
 endif()
 target_include_directories(gaintune
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
@@ -104,26 +131,45 @@ if(GAINTUNE_BUILD_TESTS)
   if(NOT GTest_FOUND)
     message(FATAL_ERROR "gaintune tests need GoogleTest: apt-get install -y libgtest-dev libgmock-dev")
   endif()
-  file(GLOB_RECURSE GAINTUNE_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*_test.cc)
-  if(NOT GAINTUNE_BUILD_SERVICE)
-    list(FILTER GAINTUNE_TEST_SOURCES EXCLUDE REGEX ".*/tests/service/.*")
-  endif()
-  add_executable(gaintune_tests ${GAINTUNE_TEST_SOURCES})
-  target_include_directories(gaintune_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
-  target_compile_options(gaintune_tests PRIVATE -Wall -Wextra)
-  target_compile_definitions(gaintune_tests PRIVATE
-    GAINTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAINTUNE_CLI="$<TARGET_FILE:gaintune_cli>")
-  target_link_libraries(gaintune_tests PRIVATE gaintune GTest::gtest GTest::gtest_main GTest::gmock
-                        nlohmann_json::nlohmann_json)
   include(GoogleTest)
-  gtest_discover_tests(gaintune_tests WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
-  # The installed package used by a project of its own (examples/consumer): install into a
-  # scratch prefix, configure, build and run the consumer against it.
-  add_test(NAME consumer_project
-           COMMAND bash ${PROJECT_SOURCE_DIR}/examples/consumer/run_test.sh ${PROJECT_BINARY_DIR}
-                   ${PROJECT_SOURCE_DIR} ${CMAKE_COMMAND} ${CMAKE_CXX_COMPILER}
-                   "$<$<BOOL:${GAINTUNE_SANITIZE}>:-fsanitize=address,undefined -fno-omit-frame-pointer>")
-  set_tests_properties(consumer_project PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+  # One test executable per suite: the service's tests (real server processes over loopback) are
+  # their own, so that the ThreadSanitizer build compiles only them.
+  file(GLOB_RECURSE GAINTUNE_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/*_test.cc)
+  file(GLOB GAINTUNE_SERVICE_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/service/*_test.cc)
+  list(FILTER GAINTUNE_TEST_SOURCES EXCLUDE REGEX ".*/tests/service/.*")
+  set(GAINTUNE_TEST_TARGETS "")
+  if(GAINTUNE_TEST_SET STREQUAL "all")
+    add_executable(gaintune_tests ${GAINTUNE_TEST_SOURCES})
+    list(APPEND GAINTUNE_TEST_TARGETS gaintune_tests)
+  elseif(NOT GAINTUNE_TEST_SET STREQUAL "service")
+    message(FATAL_ERROR "GAINTUNE_TEST_SET is '${GAINTUNE_TEST_SET}': it must be all or service")
+  endif()
+  if(GAINTUNE_BUILD_SERVICE)
+    add_executable(gaintune_service_tests ${GAINTUNE_SERVICE_TEST_SOURCES})
+    list(APPEND GAINTUNE_TEST_TARGETS gaintune_service_tests)
+  endif()
+  foreach(t IN LISTS GAINTUNE_TEST_TARGETS)
+    target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+    # The tests' own code at -O1 in a release build: half the compile time of -O3 (Eigen's
+    # templates instantiated in a test file, e.g. a reference eigenvalue solver, cost minutes at
+    # -O3), while the library they test stays at the build's -O3.
+    target_compile_options(${t} PRIVATE -Wall -Wextra $<$<CONFIG:Release>:-O1>)
+    target_compile_definitions(${t} PRIVATE
+      GAINTUNE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAINTUNE_CLI="$<TARGET_FILE:gaintune_cli>")
+    target_link_libraries(${t} PRIVATE gaintune GTest::gtest GTest::gtest_main GTest::gmock
+                          nlohmann_json::nlohmann_json)
+    gtest_discover_tests(${t} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+  endforeach()
+  if(GAINTUNE_TEST_SET STREQUAL "all")
+    # The installed package used by a project of its own (examples/consumer): install into a
+    # scratch prefix, configure, build and run the consumer against it.
+    string(REPLACE ";" " " GAINTUNE_CONSUMER_FLAGS "${GAINTUNE_SANITIZER_COMPILE}")
+    string(REPLACE "-fsanitize=fuzzer-no-link" "" GAINTUNE_CONSUMER_FLAGS "${GAINTUNE_CONSUMER_FLAGS}")
+    add_test(NAME consumer_project
+             COMMAND bash ${PROJECT_SOURCE_DIR}/examples/consumer/run_test.sh ${PROJECT_BINARY_DIR}
+                     ${PROJECT_SOURCE_DIR} ${CMAKE_COMMAND} ${CMAKE_CXX_COMPILER} "${GAINTUNE_CONSUMER_FLAGS}")
+    set_tests_properties(consumer_project PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+  endif()
 endif()
 
 # The package: cmake --install puts the library, its public headers and the CLI under the
@@ -143,6 +189,9 @@ install(FILES ${PROJECT_BINARY_DIR}/gaintuneConfig.cmake ${PROJECT_BINARY_DIR}/g
 
 if(GAINTUNE_BUILD_BENCH AND EXISTS ${PROJECT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
+endif()
+if(GAINTUNE_BUILD_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 # ---- gaintune serve (issue 12): the web page, Chart.js and the shipped problems embedded in
@@ -172,3 +221,49 @@ add_custom_command(OUTPUT ${GAINTUNE_WEB_ASSETS_CC}
 target_sources(gaintune PRIVATE ${GAINTUNE_WEB_ASSETS_CC})
 endif()
 # ---- end of gaintune serve -------------------------------------------------------------------
+
+# ---- browser test of the service page (tests/browser) ----
+# Debian's chromium headless drives the page of `gaintune serve` over the DevTools protocol
+# (tests/browser/browser_test.py). Skipped (77) without /usr/bin/chromium or the python module
+# websocket: apt-get install -y chromium python3-websocket. Screenshots: build/browser/*.png.
+# In the release build only: a sanitized server tunes the tractor several times slower.
+if(GAINTUNE_BUILD_SERVICE AND GAINTUNE_BUILD_TESTS AND GAINTUNE_TEST_SET STREQUAL "all" AND
+   NOT GAINTUNE_SANITIZE AND NOT GAINTUNE_TSAN)
+  # Debian's python3 first: python3-websocket is installed for it (not for a pyenv python3).
+  find_program(GAINTUNE_BROWSER_TEST_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  if(NOT GAINTUNE_BROWSER_TEST_PYTHON)
+    find_program(GAINTUNE_BROWSER_TEST_PYTHON NAMES python3)
+  endif()
+  if(GAINTUNE_BROWSER_TEST_PYTHON)
+    add_test(NAME browser_page
+             COMMAND ${GAINTUNE_BROWSER_TEST_PYTHON} ${PROJECT_SOURCE_DIR}/tests/browser/browser_test.py
+                     ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+    set_tests_properties(browser_page PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+  else()
+    message(STATUS "no python3: the test browser_page is left out")
+  endif()
+endif()
+# ---- end of browser test ----
+
+# ---- PostgreSQL store (issue 13) ----
+# src/store/postgres_store.cc (OpenPostgresStore, gaintune/store/postgres.h) on libpq's C API.
+# tests/store/store_conformance_test.cc (in gaintune_tests) runs the store contract against SQLite
+# and, when GAINTUNE_TEST_POSTGRES_URI names a server, PostgreSQL (skipped without it); a throw-away
+# server: eval "$(bash tests/store/pg_cluster.sh start)" ... pg_cluster.sh stop "$GAINTUNE_TEST_POSTGRES_DIR".
+if(GAINTUNE_BUILD_SERVICE)
+  pkg_check_modules(LIBPQ QUIET IMPORTED_TARGET libpq)
+  if(NOT LIBPQ_FOUND)
+    message(FATAL_ERROR "gaintune's PostgreSQL job store needs libpq: apt-get install -y libpq-dev")
+  endif()
+  target_link_libraries(gaintune PRIVATE PkgConfig::LIBPQ)
+  if(TARGET gaintune_tests)
+    # The conformance test talks to the server itself too (CREATE DATABASE, pg_terminate_backend).
+    target_link_libraries(gaintune_tests PRIVATE PkgConfig::LIBPQ)
+  endif()
+elseif(TARGET gaintune_tests)
+  # Without the service there is no store to test.
+  get_target_property(GAINTUNE_PG_TEST_SOURCES gaintune_tests SOURCES)
+  list(FILTER GAINTUNE_PG_TEST_SOURCES EXCLUDE REGEX ".*/tests/store/.*")
+  set_property(TARGET gaintune_tests PROPERTY SOURCES ${GAINTUNE_PG_TEST_SOURCES})
+endif()
+# ---- end of PostgreSQL store ----

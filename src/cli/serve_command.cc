@@ -1,4 +1,4 @@
-// gaintune serve [--listen 127.0.0.1:8080] [--data DIR] [--workers N] [--token-file FILE] ...
+// gaintune serve [--listen 127.0.0.1:8080] [--data DIR] [--store URI] [--workers N] [--token-file FILE] ...
 // The tuning service (include/gaintune/service/server.h): an HTTP API over a durable job store.
 #include <iostream>
 
@@ -12,7 +12,9 @@ void AddServeCommand(CLI::App& app, std::vector<Command>& commands) {
   auto quiet = std::make_shared<bool>(false);
   auto* sub = app.add_subcommand("serve", "Run the tuning service: HTTP API, durable job store, web page");
   sub->add_option("--listen", o->listen, "host:port to listen on (port 0: a free one, printed)")->capture_default_str();
-  sub->add_option("--data", o->data_dir, "data folder (the store gaintune.db)")->capture_default_str();
+  sub->add_option("--data", o->data_dir, "data folder (the default store gaintune.db, scratch files)")->capture_default_str();
+  sub->add_option("--store", o->store,
+                  "job store: sqlite:PATH (default: sqlite:DATA/gaintune.db) or postgresql://user@host:port/db");
   sub->add_option("--workers", o->workers, "jobs run at once (0: the machine's cores)")->capture_default_str();
   sub->add_option("--token-file", o->token_file,
                   "file whose first line is the bearer token every route but /healthz needs (required off loopback)");

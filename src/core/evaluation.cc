@@ -1,4 +1,5 @@
 #include "gaintune/core/evaluation.h"
+#include "gaintune/core/dense.h"
 
 #include <algorithm>
 #include <cmath>
@@ -22,9 +23,9 @@ std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_fina
   Eigen::VectorXd bcl, dcl;
   L.Linear(&Acl, &bcl, &Ccl, &dcl);
   if (!known_stable) {
-    Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl, false);
+    const Eigen::VectorXcd eigenvalues = Eigenvalues(Acl);
     for (Eigen::Index i = 0; i < Acl.rows(); ++i) {
-      const std::complex<double> z = eig.eigenvalues()(i);
+      const std::complex<double> z = eigenvalues(i);
       if (!sim::StablePole(z, L.discrete)) return std::nullopt;
     }
   }

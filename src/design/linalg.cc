@@ -1,4 +1,5 @@
 #include "gaintune/design/linalg.h"
+#include "gaintune/core/dense.h"
 
 #include <algorithm>
 #include <cmath>
@@ -294,11 +295,11 @@ std::vector<PbhDefect> UncontrollableModes(const Eigen::MatrixXd& A, const Eigen
     const double nb = B.col(j).norm();
     if (nb > 0.0) Bs.col(j) *= norm_a / nb;
   }
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(A, false);
-  if (eig.info() != Eigen::Success) {
+  bool converged = false;
+  const Eigen::VectorXcd lambda = Eigenvalues(A, &converged);
+  if (!converged) {
     throw std::runtime_error("UncontrollableModes: eigenvalue computation did not converge");
   }
-  const Eigen::VectorXcd lambda = eig.eigenvalues();
   for (Eigen::Index k = 0; k < n; ++k) {
     if (!in_region(lambda(k))) continue;
     Eigen::MatrixXcd M(n, n + m);
@@ -408,12 +409,12 @@ std::vector<ModeTest> ClassifyModes(const Eigen::MatrixXd& A, const Eigen::Matri
     const double nb = Bs.col(j).norm();
     if (nb > 0.0) Bs.col(j) *= std::exp2(std::round(std::log2(norm_a / nb)));
   }
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(As, false);
-  if (eig.info() != Eigen::Success) {
+  bool converged = false;
+  const Eigen::VectorXcd lambda = Eigenvalues(As, &converged);
+  if (!converged) {
     throw std::runtime_error("ClassifyModes: eigenvalue computation did not converge");
   }
   const double floor = UncontrollableRho(n);
-  const Eigen::VectorXcd lambda = eig.eigenvalues();
   for (Eigen::Index k = 0; k < n; ++k) {
     if (in_region && !in_region(lambda(k))) continue;
     Eigen::MatrixXcd M(n, n + m);

@@ -1,4 +1,5 @@
 #include "gaintune/design/lqr.h"
+#include "gaintune/core/dense.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,7 +9,6 @@
 #include <string>
 #include <vector>
 
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "gaintune/design/linalg.h"
 
@@ -307,8 +307,7 @@ LqrResult Finish(const Problem& orig, const Problem& sp, const Scaling& sc,
   out.X = di.asDiagonal() * Xs * di.asDiagonal();
   out.X = 0.5 * (out.X + out.X.transpose()).eval();
   const Eigen::MatrixXd Acl = sp.A - sp.B * rs.K;
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl, false);
-  out.closed_loop_poles = eig.eigenvalues();
+  out.closed_loop_poles = Eigenvalues(Acl);
   const Residual ro = discrete ? DareResidual(orig, out.X) : CareResidual(orig, out.X);
   out.relative_residual = RelativeResidual(ro);
 
@@ -488,7 +487,7 @@ Discretization ZohDiscretize(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   Eigen::MatrixXd F = Eigen::MatrixXd::Zero(n + m, n + m);
   F.topLeftCorner(n, n) = A * sample_time_s;
   F.topRightCorner(n, m) = B * sample_time_s;
-  const Eigen::MatrixXd E = F.exp();
+  const Eigen::MatrixXd E = MatrixExponential(F);
   return {E.topLeftCorner(n, n), E.topRightCorner(n, m), sample_time_s};
 }
 
@@ -529,7 +528,7 @@ DiscreteWeights LqrdWeights(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   C.topLeftCorner(k, k) = -F.transpose() * h;
   C.topRightCorner(k, k) = W * h;
   C.bottomRightCorner(k, k) = F * h;
-  const Eigen::MatrixXd E = C.exp();
+  const Eigen::MatrixXd E = MatrixExponential(C);
   Eigen::MatrixXd Phi = E.bottomRightCorner(k, k);
   Eigen::MatrixXd Wd = Phi.transpose() * E.topRightCorner(k, k);
   Wd = 0.5 * (Wd + Wd.transpose()).eval();
@@ -540,11 +539,11 @@ DiscreteWeights LqrdWeights(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   }
   // The plant's own ZOH model, as ZohDiscretize gives it (Eigen's scaled and squared Pade).
   const Eigen::MatrixXd Ft = F * sample_time_s;
-  Phi = Ft.exp();
+  Phi = MatrixExponential(Ft);
   if (!Wd.allFinite() || !Phi.allFinite()) {
-    Eigen::EigenSolver<Eigen::MatrixXd> eig(A, false);
+    const Eigen::VectorXcd ev = Eigenvalues(A);
     double abscissa = -std::numeric_limits<double>::infinity();
-    for (Eigen::Index i = 0; i < n; ++i) abscissa = std::max(abscissa, eig.eigenvalues()(i).real());
+    for (Eigen::Index i = 0; i < n; ++i) abscissa = std::max(abscissa, ev(i).real());
     std::ostringstream os;
     os << "the discretised weights overflow: the plant grows like e^(" << abscissa << " t) (its "
           "spectral abscissa) and over sample_time_s = "

@@ -1,4 +1,5 @@
 #include "gaintune/design/pole_placement.h"
+#include "gaintune/core/dense.h"
 
 #include <algorithm>
 #include <cmath>
@@ -287,8 +288,7 @@ PlacementResult PlacePoles(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
 
   // Achieved poles on the balanced closed loop (eigenvalues are invariant under the scaling).
   const Eigen::MatrixXd Acl_s = As - Bs * Ks;
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl_s, false);
-  const Eigen::VectorXcd got = eig.eigenvalues();
+  const Eigen::VectorXcd got = Eigenvalues(Acl_s);
   // Match achieved to requested (greedy on the globally closest pair).
   out.achieved_poles.resize(n);
   std::vector<bool> taken_req(n, false), taken_got(n, false);

@@ -1,4 +1,5 @@
 #include "gaintune/export/discrete_controller.h"
+#include "gaintune/core/dense.h"
 
 #include <algorithm>
 #include <cmath>
@@ -218,7 +219,7 @@ DiscreteController MakeDiscreteController(const Problem& problem, const std::str
   c.Lc = c.Ad.partialPivLu().solve(L);
   c.observer_method = method.str();
   const Eigen::MatrixXd Aerr = c.Ad - c.Ad * c.Lc * c.Cm;
-  const Eigen::VectorXcd ev = Aerr.eigenvalues();
+  const Eigen::VectorXcd ev = Eigenvalues(Aerr);
   for (int i = 0; i < ev.size(); ++i) c.observer_poles.push_back(ev(i));
   return c;
 }
@@ -318,7 +319,7 @@ SampledPoles SampledClosedLoopPoles(const DiscreteController& c) {
     if (c.has_observer()) M.block(nx + c.ni, col, c.n, 1) = s.xpred;
   }
   SampledPoles r;
-  const Eigen::VectorXcd ev = M.eigenvalues();
+  const Eigen::VectorXcd ev = Eigenvalues(M);
   for (int i = 0; i < ev.size(); ++i) {
     r.z_poles.push_back(ev(i));
     r.s_equivalent.push_back(std::log(ev(i)) / c.sample_time_s);

@@ -211,7 +211,8 @@ OJson TuningJson(const TuningReport& t) {
                        {"start_index", t.checkpoint_start_index},
                        {"seed", t.seed},
                        {"objective", Num(t.best_objective)},
-                       {"feasible", t.feasible}};
+                       {"feasible", t.feasible},
+                       {"finished", !t.interrupted}};
   }
   if (t.resumed_from_evaluations)
     o["resumed_from"] = {{"evaluations", *t.resumed_from_evaluations},

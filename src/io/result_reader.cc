@@ -66,6 +66,17 @@ Eigen::MatrixXd GainOfResult(const nlohmann::json& result, const std::string& re
 
 }  // namespace
 
+Eigen::MatrixXd GainOfResultText(const std::string& result_json_text, const std::string& design,
+                                 const std::string& where) {
+  nlohmann::json result;
+  try {
+    result = nlohmann::json::parse(result_json_text);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::invalid_argument(where + ": not JSON: " + e.what());
+  }
+  return GainOfResult(result, where, design);
+}
+
 ResultDesign LoadResultDesign(const std::string& result_path, const std::string& design) {
   const std::string text = ReadTextFileGuarded(result_path, "result file", kMaxResultFileBytes);
   nlohmann::json result;

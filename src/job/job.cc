@@ -94,7 +94,7 @@ class Emitter {
     e.budget = budget;
     e.best_objective = r.value.objective;
     e.feasible = r.feasible;
-    if (seed && !r.best_x.empty()) e.checkpoint = r.Checkpoint(*seed);
+    if (seed && !r.best_x.empty()) e.checkpoint = r.Checkpoint(*seed, false);
     Emit(std::move(e));
   }
   long count() const { return count_; }
@@ -360,7 +360,7 @@ void RunTune(Context& c, TunePlan& plan) {
     const tune::TuneResult r = tune::RunTuner(*plan.objective, t, K0, progress, c.cancel.flag(),
                                               it == c.spec.resume.end() ? nullptr : &it->second);
     tuning[d->name] = TuningReportOf(r, t);
-    c.result.checkpoints[d->name] = r.Checkpoint(t.seed);
+    c.result.checkpoints[d->name] = r.Checkpoint(t.seed, true);
     gains.emplace_back(d, r.K);
     Event e = DesignEvent(EventKind::kDesignFinished, d->name);
     e.evaluations = r.evaluations;
@@ -368,7 +368,7 @@ void RunTune(Context& c, TunePlan& plan) {
     e.best_objective = r.value.objective;
     e.feasible = r.feasible;
     e.status = r.status;
-    if (!r.best_x.empty()) e.checkpoint = r.Checkpoint(t.seed);
+    if (!r.best_x.empty()) e.checkpoint = r.Checkpoint(t.seed, true);
     c.emit.Emit(std::move(e));
     if (r.interrupted || c.cancel.cancelled()) {
       interrupted = true;
@@ -726,6 +726,15 @@ std::map<std::string, tune::TunerCheckpoint> CheckpointsOfResult(const std::stri
       c.seed = ck.at("seed").get<std::uint64_t>();
       c.best_objective = ck.at("objective").is_number() ? ck.at("objective").get<double>() : NAN;
       c.feasible = ck.at("feasible").get<bool>();
+      // A run that had ended: reported as it ended on a resume (its tuning block says how).
+      c.finished = ck.contains("finished") && ck.at("finished").get<bool>();
+      if (c.finished) {
+        const auto& t = d["tuning"];
+        c.status = t.at("status").get<std::string>();
+        c.algorithm = t.at("algorithm").get<std::string>();
+        c.simulations = t.at("simulations").get<long>();
+        c.engines_used = t.at("engines").get<std::vector<std::string>>();
+      }
       if (c.evaluations < 0 || c.start_index < 0 || !(c.wall_time_s >= 0))
         throw JobInputError("resume: " + at + ": evaluations, start_index and wall_time_s must be >= 0", at);
       for (double v : c.x)

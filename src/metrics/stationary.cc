@@ -1,4 +1,5 @@
 #include "gaintune/metrics/stationary.h"
+#include "gaintune/core/dense.h"
 
 #include <algorithm>
 #include <cmath>
@@ -185,7 +186,7 @@ StationaryResult StationaryRoadResponse(const Eigen::MatrixXd& A, const Eigen::V
     throw std::invalid_argument(os.str());
   }
   // Hurwitz first: s = -A^-1 b needs A invertible, and the message should name the real cause.
-  CheckHurwitz(where, A.eigenvalues());
+  CheckHurwitz(where, Eigenvalues(A));
 
   StationaryResult result;
   // s = -A^-1 b with one step of iterative refinement (A may be badly scaled in SI units).

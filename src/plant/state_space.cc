@@ -1,4 +1,5 @@
 #include "gaintune/plant/state_space.h"
+#include "gaintune/core/dense.h"
 
 #include <cmath>
 #include <set>
@@ -135,11 +136,11 @@ std::vector<std::complex<double>> UncontrollableModes(const Eigen::MatrixXd& A,
     if (!changed) break;
   }
   const Eigen::MatrixXd Bs = scale.cwiseInverse().asDiagonal() * B;
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(As, false);
+  const Eigen::VectorXcd eigenvalues = Eigenvalues(As);
   std::vector<std::complex<double>> modes;
   const double norm = std::max(As.norm(), Bs.norm());
   for (Eigen::Index k = 0; k < n; ++k) {
-    const std::complex<double> lambda = eig.eigenvalues()(k);
+    const std::complex<double> lambda = eigenvalues(k);
     // One SVD of an n x (n + m) matrix per tested mode: testing only the region asked for (the
     // unstable modes, for stabilisability) keeps a large stable plant cheap.
     if (in_region && !in_region(lambda)) continue;

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "gaintune/io/output_sink.h"
+#include "gaintune/io/result_reader.h"
 #include "service/job_request.h"
 #include "service/openapi.h"
 #include "service/web_assets.h"
@@ -338,6 +339,7 @@ ApiResponse Api::SubmitJob(const ApiRequest& rq) {
     }
     return Error(400, "malformed JSON");
   }
+  if (body.is_object() && body.contains("from_job")) body = ResolveFromJob(std::move(body));
   const std::string scratch = MakeScratchFolder(scratch_root_, "submit");
   JobRequest jr;
   try {
@@ -368,6 +370,50 @@ ApiResponse Api::SubmitJob(const ApiRequest& rq) {
   ApiResponse r = Json(created ? 201 : 200, {{"id", rec.id}, {"status", ToString(rec.state)}, {"url", "/api/v1/jobs/" + rec.id}});
   r.headers.emplace_back("Location", "/api/v1/jobs/" + rec.id);
   return r;
+}
+
+json Api::ResolveFromJob(json body) {
+  const json& from_value = body["from_job"];
+  if (!from_value.is_string()) throw ApiError(400, "/from_job: must be a job id (a string)", "/from_job");
+  const std::string from = from_value.get<std::string>();
+  if (!body.contains("command") || body["command"] != "export")
+    throw ApiError(400, "/from_job = " + from + ": only an export takes its design from a previous job", "/from_job");
+  if (body.contains("problem"))
+    throw ApiError(400, "/problem: give either a problem or from_job, not both (from_job brings its job's problem)",
+                   "/problem");
+  const auto src = store_.GetJob(from);
+  if (!src) throw ApiError(400, "/from_job = " + from + ": no such job", "/from_job");
+  if (src->command != "tune" && src->command != "simulate")
+    throw ApiError(400, "/from_job = " + from + ": a " + src->command + " job has no designs to export (a tune or simulate job has)",
+                   "/from_job");
+  if (src->state != store::JobState::kSucceeded)
+    throw ApiError(400, "/from_job = " + from + ": the job is " + std::string(ToString(src->state)) + "; only a succeeded job's designs can be exported",
+                   "/from_job");
+  if (!body.contains("options") || !body["options"].is_object() || !body["options"].contains("design") ||
+      !body["options"]["design"].is_string())
+    throw ApiError(400, "/options/design: is required (the design of job " + from + " to export)", "/options/design");
+  if (body["options"].contains("K"))
+    throw ApiError(400, "/options/K: not with from_job (the gain is the design's in job " + from + "'s result)", "/options/K");
+  const auto doc = store_.GetArtifact(from, src->document_name);
+  if (!doc) throw ApiError(400, "/from_job = " + from + ": the job has no result document", "/from_job");
+  const std::string design = body["options"]["design"];
+  Eigen::MatrixXd K;
+  try {
+    K = io::GainOfResultText(*doc, design, "job " + from + " " + src->document_name);
+  } catch (const std::invalid_argument& e) {
+    throw ApiError(400, std::string("/options/design: ") + e.what(), "/options/design");
+  }
+  const json previous = json::parse(src->request_json);
+  body["problem"] = previous.at("problem");
+  if (previous.contains("problem_file")) body["problem_file"] = previous["problem_file"];
+  json rows = json::array();
+  for (Eigen::Index r = 0; r < K.rows(); ++r) {
+    json row = json::array();
+    for (Eigen::Index c = 0; c < K.cols(); ++c) row.push_back(K(r, c));
+    rows.push_back(row);
+  }
+  body["options"]["K"] = rows;
+  return body;
 }
 
 ApiResponse Api::ListJobs(const std::map<std::string, std::string>& query) {

@@ -45,6 +45,9 @@ class Api {
  private:
   ApiResponse Route(const ApiRequest& request, const std::string& path, const std::map<std::string, std::string>& query);
   ApiResponse SubmitJob(const ApiRequest& request);
+  // An export of a design of a previous job (body "from_job"): the body with that job's problem
+  // and the design's gain from its result document filled in. Throws ApiError.
+  nlohmann::json ResolveFromJob(nlohmann::json body);
   ApiResponse ListJobs(const std::map<std::string, std::string>& query);
   ApiResponse Events(const ApiRequest& request, const std::string& id, const std::map<std::string, std::string>& query);
   bool Authorized(const ApiRequest& request) const;

@@ -26,6 +26,7 @@
 #include <nlohmann/json.hpp>
 
 #include "gaintune/service/server.h"
+#include "gaintune/store/postgres.h"
 #include "gaintune/store/store.h"
 #include "service/api.h"
 #include "service/job_runner.h"
@@ -297,6 +298,9 @@ void ServerOptions::Validate() const {
   if (!(max_wait_s >= 0)) fail("max_wait_s", std::to_string(max_wait_s), ">= 0");
   if (!(checkpoint_interval_s >= 0)) fail("checkpoint_interval_s", std::to_string(checkpoint_interval_s), ">= 0");
   if (io_threads < 1) fail("io_threads", std::to_string(io_threads), ">= 1");
+  if (!store.empty() && !(store.rfind("sqlite:", 0) == 0 && store.size() > 7) &&
+      store.rfind("postgresql://", 0) != 0 && store.rfind("postgres://", 0) != 0)
+    fail("store", store, "sqlite:PATH or a PostgreSQL URI postgresql://user@host:port/db");
   SplitListen(listen);
 }
 
@@ -330,7 +334,18 @@ int RunServer(const ServerOptions& options) {
   fs::create_directories(scratch_root, fec);
   if (fec || access(options.data_dir.c_str(), W_OK) != 0)
     throw std::runtime_error("--data " + options.data_dir + ": cannot be written");
-  auto store = store::OpenSqliteStore(options.data_dir + "/gaintune.db");
+  std::unique_ptr<store::Store> store;
+  try {
+    if (options.store.empty()) {
+      store = store::OpenSqliteStore(options.data_dir + "/gaintune.db");
+    } else if (options.store.rfind("sqlite:", 0) == 0) {
+      store = store::OpenSqliteStore(options.store.substr(7));
+    } else {
+      store = store::OpenPostgresStore(options.store);
+    }
+  } catch (const store::StoreError& e) {
+    throw std::runtime_error(std::string("--store: ") + e.what());
+  }
 
   Metrics metrics;
   JobRunner runner(*store, options, metrics, scratch_root);

@@ -129,7 +129,9 @@ void ReadOptions(const json& o, JobRequest& rq, const RequestLimits& limits) {
 
 JobRequest ParseJobRequest(const json& body, const std::string& scratch_dir, const RequestLimits& limits) {
   if (!body.is_object()) throw ApiError(400, "the request body must be a JSON object", "");
-  OnlyKeys(body, "", {"problem", "problem_file", "command", "designs", "options"});
+  // from_job: the previous job an export's design came from (Api::ResolveFromJob filled in its
+  // problem and the gain); kept in the stored request as the export's provenance.
+  OnlyKeys(body, "", {"problem", "problem_file", "command", "designs", "options", "from_job"});
   JobRequest rq;
   rq.command = Get<std::string>(body, "command", "", "tune");
   const auto kind = TryParse<job::JobKind>(rq.command);

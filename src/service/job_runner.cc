@@ -21,6 +21,8 @@ namespace {
 
 // How often the watchdog looks at the running jobs (cancel requests, limits, checkpoints) [s].
 constexpr double kWatchdogPeriod_s = 0.1;
+// How often a job end that the store could not take (a full disk) is stored again.
+constexpr double kFinishRetryPeriod_s = 2.0;
 // How long an idle worker sleeps before it looks at the store again (a job queued by another
 // process on the same database) [s].
 constexpr double kIdlePoll_s = 1.0;
@@ -35,14 +37,19 @@ std::string CheckpointsJson(const std::map<std::string, tune::TunerCheckpoint>& 
   for (const auto& [name, c] : cks)
     designs.push_back({{"name", name},
                        {"tuning",
-                        {{"checkpoint",
+                        {{"status", c.status},
+                         {"algorithm", c.algorithm},
+                         {"simulations", c.simulations},
+                         {"engines", c.engines_used},
+                         {"checkpoint",
                           {{"x", c.x},
                            {"evaluations", c.evaluations},
                            {"wall_time_s", c.wall_time_s},
                            {"start_index", c.start_index},
                            {"seed", c.seed},
                            {"objective", Number(c.best_objective)},
-                           {"feasible", c.feasible}}}}}});
+                           {"feasible", c.feasible},
+                           {"finished", c.finished}}}}}});
   return json{{"designs", designs}}.dump();
 }
 
@@ -131,6 +138,7 @@ void JobRunner::Stop() {
   for (auto& t : threads_) t.join();
   threads_.clear();
   if (watchdog_.joinable()) watchdog_.join();
+  RetryPendingFinishes();  // a last try; what is left stays "running" and is re-queued at the next start
 }
 
 // notify_all: the watchdog waits on the same condition variable.
@@ -175,13 +183,36 @@ void JobRunner::Finish(const std::string& id, store::JobState state, const std::
   try {
     store_.FinishJob(id, state, error, document);
   } catch (const std::exception& e) {
-    LogLine("job " + id + ": cannot store its end (" + std::string(ToString(state)) + "): " + e.what());
+    LogLine("job " + id + ": cannot store its end (" + std::string(ToString(state)) + "): " + e.what() +
+            "; trying again every " + std::to_string(static_cast<int>(kFinishRetryPeriod_s)) + " s");
+    std::lock_guard<std::mutex> lock(m_);
+    pending_finishes_.push_back({id, error, document, state});
     return;
   }
   std::ostringstream os;
   os << "job " << id << " " << ToString(state) << " after " << seconds << " s";
   if (!error.empty()) os << ": " << error;
   LogLine(os.str());
+}
+
+void JobRunner::RetryPendingFinishes() {
+  std::vector<PendingFinish> pending;
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    pending.swap(pending_finishes_);
+  }
+  std::vector<PendingFinish> left;
+  for (const auto& p : pending) {
+    try {
+      store_.FinishJob(p.id, p.state, p.error, p.document);
+      LogLine("job " + p.id + " " + std::string(ToString(p.state)) + " (its end stored on a retry)" +
+              (p.error.empty() ? "" : ": " + p.error));
+    } catch (const std::exception&) {
+      left.push_back(p);
+    }
+  }
+  std::lock_guard<std::mutex> lock(m_);
+  pending_finishes_.insert(pending_finishes_.end(), left.begin(), left.end());
 }
 
 void JobRunner::WorkerLoop() {
@@ -207,7 +238,12 @@ void JobRunner::WorkerLoop() {
 }
 
 void JobRunner::WatchdogLoop() {
+  auto last_retry = Clock::now();
   for (;;) {
+    if (Since(last_retry) >= kFinishRetryPeriod_s) {
+      last_retry = Clock::now();
+      RetryPendingFinishes();
+    }
     {
       std::unique_lock<std::mutex> lock(m_);
       if (cv_.wait_for(lock, std::chrono::duration<double>(kWatchdogPeriod_s), [this]() { return stopping_; }) &&

@@ -64,9 +64,15 @@ class JobRunner {
   void WorkerLoop();
   void WatchdogLoop();
   void RunOne(const store::JobRecord& record);
-  // Ends a job in the store (logging a store failure instead of throwing).
+  // Ends a job in the store. A store failure (a full disk) is logged and the end is kept and
+  // stored again by the watchdog until it succeeds (so the job does not stay "running").
   void Finish(const std::string& id, store::JobState state, const std::string& error, const std::string& document,
               double seconds);
+  struct PendingFinish {
+    std::string id, error, document;
+    store::JobState state;
+  };
+  void RetryPendingFinishes();
   void Event(const std::string& id, const nlohmann::json& event);
 
   store::Store& store_;
@@ -77,6 +83,7 @@ class JobRunner {
   std::condition_variable cv_;
   bool stopping_ = false;
   std::map<std::string, std::shared_ptr<Running>> running_;
+  std::vector<PendingFinish> pending_finishes_;  // guarded by m_
   std::vector<std::thread> threads_;
   std::thread watchdog_;
 };

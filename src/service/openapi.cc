@@ -17,12 +17,14 @@ constexpr const char* kDocument = R"json({
     "schemas": {
       "Error": {"type": "object", "required": ["error"],
                 "properties": {"error": {"type": "string"}, "path": {"type": "string", "description": "JSON path of the offending value"}}},
-      "JobRequest": {"type": "object", "required": ["problem"], "additionalProperties": false,
+      "JobRequest": {"type": "object", "additionalProperties": false,
+        "description": "problem is required, except for an export with from_job",
         "properties": {
           "problem": {"description": "a problem file's content (object) or its text (string)", "oneOf": [{"type": "object"}, {"type": "string"}]},
           "problem_file": {"type": "string", "description": "recorded as the result's problem.file"},
           "command": {"type": "string", "enum": ["simulate", "tune", "bench", "export"], "default": "tune"},
           "designs": {"type": "array", "items": {"type": "string"}},
+          "from_job": {"type": "string", "description": "export only: the succeeded tune or simulate job whose problem and design gain (options.design) are exported"},
           "options": {"type": "object", "description": "bench: methods, seeds, budget, start, micro, micro_repetitions; export: design, target, sample_time_s, observer, measure, observer_speed, fixed_point, scenario, prefix, max_vector_samples, strict, K"}}},
       "JobCreated": {"type": "object", "properties": {"id": {"type": "string"}, "status": {"type": "string"}, "url": {"type": "string"}}},
       "DesignProgress": {"type": "object", "properties": {"name": {"type": "string"}, "evaluations": {"type": "integer"},

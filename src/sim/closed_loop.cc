@@ -1,4 +1,5 @@
 #include "gaintune/sim/closed_loop.h"
+#include "gaintune/core/dense.h"
 
 #include <algorithm>
 #include <cmath>
@@ -203,11 +204,11 @@ bool StablePole(std::complex<double> z, bool discrete) {
 PoleReport ClosedLoopPoles(const plant::StateSpace& plant, const ControllerStructure& s,
                            const Eigen::MatrixXd& K) {
   const Eigen::MatrixXd Acl = ClosedLoopMatrix(plant, s, K);
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl, false);
+  const Eigen::VectorXcd eigenvalues = Eigenvalues(Acl);
   PoleReport r;
   r.spectral_abscissa = -INFINITY;
   for (Eigen::Index i = 0; i < Acl.rows(); ++i) {
-    const std::complex<double> z = eig.eigenvalues()(i);
+    const std::complex<double> z = eigenvalues(i);
     r.poles.push_back(z);
     const std::complex<double> sp = plant.is_discrete() ? std::log(z) / *plant.sample_time_s : z;
     const double wn = std::abs(sp);

@@ -22,9 +22,9 @@
 #include <sstream>
 #include <string>
 
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "gaintune/sim/simulator.h"
+#include "gaintune/core/dense.h"
 
 namespace gaintune::sim {
 namespace {
@@ -116,7 +116,7 @@ struct ExactSimulator::Cache {
   void Compute(double h, bool sinusoid, double omega, bool stacked, Entry* e) {
     const int N = static_cast<int>(Acl.rows());
     Generator(h, sinusoid, omega);
-    E = M.exp();
+    MatrixExponential(M, E);
     e->h = h;
     e->omega = omega;
     e->sinusoid = sinusoid;
@@ -184,7 +184,7 @@ struct ExactSimulator::Cache {
     e.ry = ry;
     e.tails.clear();
     if (e.pow.size() != kRowBlockLog2 + 1) e.pow.resize(kRowBlockLog2 + 1);
-    e.pow[0] = M.exp();
+    MatrixExponential(M, e.pow[0]);
     const Eigen::MatrixXd& E1 = e.pow[0];
     const Eigen::Index r = Hrows.rows(), ru = r - ry, Na = E1.rows();
     e.Ry.resize(kRowBlock * ry, Na);

@@ -1,4 +1,5 @@
 #include "gaintune/sim/simulator.h"
+#include "gaintune/core/dense.h"
 
 #include <cmath>
 #include <complex>
@@ -58,10 +59,11 @@ double CvodeStepEstimate(const LoopModel& model, const road::Signal& input, cons
   const double T = options.horizon_s;
   const double decades = std::log(1 / options.rtol);  // e-folds a mode lasts above the tolerance
   double steps = 0;
-  Eigen::EigenSolver<Eigen::MatrixXd> eig(Acl, false);
-  if (eig.info() != Eigen::Success) return 0;  // no estimate: the run's own bounds apply
+  bool converged = false;
+  const Eigen::VectorXcd eigenvalues = Eigenvalues(Acl, &converged);
+  if (!converged) return 0;  // no estimate: the run's own bounds apply
   for (Eigen::Index i = 0; i < Acl.rows(); ++i) {
-    const std::complex<double> z = eig.eigenvalues()(i);
+    const std::complex<double> z = eigenvalues(i);
     const double lasts = z.real() < 0 ? std::min(T, decades / -z.real()) : T;
     steps = std::max(steps, std::abs(z.imag()) * lasts);
   }

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "gaintune/store/store.h"
+#include "store/job_id.h"
 
 namespace gaintune {
 
@@ -37,15 +38,6 @@ constexpr int kBusyTimeout_ms = 5000;
 
 double Now() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-
-std::string NewId() {
-  static std::mutex m;
-  static std::mt19937_64 rng{std::random_device{}()};
-  std::lock_guard<std::mutex> lock(m);
-  char buf[20];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(rng()));
-  return buf;
 }
 
 class Statement {
@@ -169,7 +161,7 @@ class SqliteStore : public Store {
         }
       }
       JobRecord r;
-      r.id = NewId();
+      r.id = NewJobId();
       r.command = job.command;
       r.problem_name = job.problem_name;
       r.request_json = job.request_json;

@@ -212,7 +212,7 @@ Eigen::MatrixXd GainFromScaled(const Eigen::MatrixXd& K0, const std::vector<int>
   return K;
 }
 
-TunerCheckpoint TuneResult::Checkpoint(std::uint64_t seed) const {
+TunerCheckpoint TuneResult::Checkpoint(std::uint64_t seed, bool ended) const {
   TunerCheckpoint c;
   c.x = best_x;
   c.K = K;
@@ -222,11 +222,54 @@ TunerCheckpoint TuneResult::Checkpoint(std::uint64_t seed) const {
   c.seed = seed;
   c.best_objective = value.objective;
   c.feasible = feasible;
+  c.finished = ended && !interrupted;
+  c.status = status;
+  c.algorithm = algorithm;
+  c.simulations = simulations;
+  c.engines_used = engines_used;
   return c;
 }
 
+namespace {
+
+// A resume of a run that had already ended: its best point evaluated once, reported with the
+// checkpoint's stop reason, counts and wall time; nothing is optimised.
+TuneResult ResultOfFinishedRun(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
+                               const TunerCheckpoint& ck) {
+  TuneResult r;
+  r.algorithm = ck.algorithm.empty() ? spec.algorithm : ck.algorithm;
+  r.K = K0;
+  r.resumed_from = ck;
+  const std::vector<int> free_index = FreeGainEntries(K0);
+  if (ck.x.size() != free_index.size() || ck.seed != spec.seed) {
+    r.ok = false;
+    r.status = "failed: the finished run's checkpoint does not fit this run (" + std::to_string(ck.x.size()) +
+               " variables, seed " + std::to_string(ck.seed) + "; the run has " + std::to_string(free_index.size()) +
+               ", seed " + std::to_string(spec.seed) + ")";
+    return r;
+  }
+  const long simulations_before = objective.simulations();
+  r.K = GainFromScaled(K0, free_index, ck.x.data());
+  r.value = objective.Evaluate(r.K);
+  r.feasible = r.value.feasible;
+  r.status = ck.status;
+  r.ok = ck.status.rfind("failed", 0) != 0;
+  r.evaluations = ck.evaluations;
+  r.simulations = ck.simulations + (objective.simulations() - simulations_before);
+  r.wall_time_s = ck.wall_time_s;
+  r.starts = spec.starts;
+  r.start_index = ck.start_index;
+  r.best_x = ck.x;
+  r.engines_used = ck.engines_used;
+  r.history.push_back({r.evaluations, r.value.objective, r.feasible});
+  return r;
+}
+
+}  // namespace
+
 TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
                     const ProgressFn& progress, const std::atomic<bool>* stop, const TunerCheckpoint* resume) {
+  if (resume && resume->finished) return ResultOfFinishedRun(objective, spec, K0, *resume);
   const std::optional<Algorithm> algorithm = TryParse<Algorithm>(spec.algorithm);
   if (algorithm == Algorithm::kIpopt) return RunIpopt(objective, spec, K0, progress, stop, resume);
   TuneResult result;

@@ -6,9 +6,9 @@
 #include <limits>
 #include <stdexcept>
 
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "gaintune/metrics/iso2631.h"
+#include "gaintune/core/dense.h"
 #include "gaintune/metrics/stationary.h"
 #include "gaintune/road/iso8608.h"
 #include "gaintune/sim/closed_loop.h"
@@ -122,7 +122,7 @@ bool Propagate(const sim::LoopModel& L, const std::vector<Eigen::MatrixXd>& dAcl
     e.h = h;
     e.omega = omega;
     e.sinusoid = sinusoid;
-    e.T = M.exp().topRows(N);
+    e.T = MatrixExponential(M).topRows(N);
     e.dT.resize(static_cast<Eigen::Index>(N) * P, Na);
     // Frechet derivative of exp at M in the direction dM: the top-right block of the
     // exponential of the block upper-triangular [[M, dM], [0, M]] (Van Loan 1978).
@@ -134,7 +134,7 @@ bool Propagate(const sim::LoopModel& L, const std::vector<Eigen::MatrixXd>& dAcl
       Z.block(0, Na, N, N) = dAcl[p] * h;
       Z.block(0, Na + N, N, 1) = dbcl[p] * h;
       if (sinusoid) Z.block(0, Na + N + 2, N, 1) = dbcl[p] * h;
-      const Eigen::MatrixXd EZ = Z.exp();
+      const Eigen::MatrixXd EZ = MatrixExponential(Z);
       e.dT.middleRows(static_cast<Eigen::Index>(p) * N, N) = EZ.block(0, Na, N, Na);
     }
     cache.push_back(std::move(e));

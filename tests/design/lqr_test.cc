@@ -2,6 +2,7 @@
 // (tests/data/lqr_reference.py -> lqr_reference.json).
 #include "test_util.h"
 #include "gaintune/design/lqr.h"
+#include "gaintune/core/dense.h"
 
 #include <cmath>
 #include <cstdio>
@@ -200,7 +201,7 @@ TEST(LqrContinuous, PaperPlantMatchesFiftyDigitReference) {
   EXPECT_LT(RelErr(PaperA(), A), 1e-15);
   EXPECT_NEAR(B(3, 0), 1.0 / 700 + 1.0 / 90, 1e-18);
   // Open-loop poles (REFERENCE.md): -224.244, -31.145, -0.4406 +/- 8.9513i, and the integrator.
-  const Eigen::VectorXcd ol = Eigen::EigenSolver<MatrixXd>(A).eigenvalues();
+  const Eigen::VectorXcd ol = Eigenvalues(A);
   int matched = 0;
   for (std::complex<double> want : {std::complex<double>(-224.244, 0), {-31.145, 0}, {-0.4406, 8.9513}, {0, 0}}) {
     for (Eigen::Index i = 0; i < 5; ++i) matched += std::abs(ol(i) - want) < 1e-3 ? 1 : 0;

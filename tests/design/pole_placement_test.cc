@@ -3,6 +3,7 @@
 // References: tests/data/lqr_reference.py -> lqr_reference.json.
 #include "test_util.h"
 #include "gaintune/design/pole_placement.h"
+#include "gaintune/core/dense.h"
 
 #include <cstdio>
 #include <fstream>
@@ -52,7 +53,7 @@ VectorXcd Poles(const nlohmann::json& j) {
 
 // Independent check of the returned achieved poles: eigenvalues of A - B K recomputed here.
 double PlacementError(const MatrixXd& A, const MatrixXd& B, const MatrixXd& K, const VectorXcd& want) {
-  const VectorXcd got = Eigen::EigenSolver<MatrixXd>(A - B * K).eigenvalues();
+  const VectorXcd got = Eigenvalues(A - B * K);
   double worst = 0;
   for (Eigen::Index i = 0; i < want.size(); ++i) {
     double best = 1e300;

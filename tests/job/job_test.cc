@@ -235,6 +235,28 @@ TEST(Job, CancelStopsAtTheNextEvaluationAndResumeContinuesTheCheckpoint) {
   ASSERT_TRUE(back.count("tuned"));
   EXPECT_EQ(back.at("tuned").evaluations, t["evaluations"].get<long>());
 
+  // That run has ended (the cancelled one had not): resuming it optimises nothing more and
+  // reports it as it ended (a service job resumed after a crash keeps its finished tuners).
+  EXPECT_FALSE(ck.finished);
+  ASSERT_TRUE(back.at("tuned").finished);
+  EXPECT_EQ(back.at("tuned").status, t["status"].get<std::string>());
+  JobSpec ended;
+  ended.kind = JobKind::kTune;
+  ended.resume["tuned"] = back.at("tuned");
+  Recorder rec3;
+  io::MemorySink sink4;
+  const JobResult r3 = RunJob(p, ended, sink4, rec3.sink());
+  ASSERT_EQ(r3.status, JobStatus::kSucceeded) << r3.message;
+  EXPECT_EQ(rec3.Count(EventKind::kTunerProgress), 0);
+  const Json doc3 = Json::parse(r3.document);
+  const auto& t3 = doc3["designs"][1]["tuning"];
+  EXPECT_EQ(t3["status"], t["status"]);
+  EXPECT_EQ(t3["algorithm"], t["algorithm"]);
+  EXPECT_EQ(t3["evaluations"], t["evaluations"]);
+  EXPECT_EQ(doc3["designs"][1]["K"], doc["designs"][1]["K"]);
+  EXPECT_EQ(doc3["designs"][1]["requirements"]["objective"], doc["designs"][1]["requirements"]["objective"]);
+  EXPECT_EQ(t3["resumed_from"]["evaluations"], t["evaluations"]);
+
   // A checkpoint of another seed does not fit.
   tune::TunerCheckpoint wrong = ck;
   wrong.seed = 8;

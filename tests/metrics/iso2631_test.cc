@@ -1,6 +1,7 @@
 // ISO 2631-1 Wk weighting and clause 6 comfort metrics. Ground truth: ISO 2631-1 Table 3 and
 // REFERENCE.md section 3, closed forms, and SciPy values from tests/data/comfort_reference.py.
 #include "gaintune/metrics/iso2631.h"
+#include "gaintune/core/dense.h"
 
 #include <cmath>
 #include <cstdio>
@@ -12,7 +13,6 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "gaintune/metrics/stationary.h"
 
@@ -86,7 +86,7 @@ TEST(WkFilter, RealisationEqualsFormula) {
         << f << " Hz";
   }
   // Poles: the four section denominators.
-  const Eigen::VectorXcd poles = wk.A.eigenvalues();
+  const Eigen::VectorXcd poles = Eigenvalues(wk.A);
   for (int i = 0; i < 8; ++i) EXPECT_LT(poles[i].real(), 0.0);
 }
 
@@ -128,7 +128,7 @@ Eigen::VectorXd SimulateFirstOrderHold(const LinearFilter& f, const Eigen::Vecto
   M.topLeftCorner(n, n) = f.A * dt;
   M.block(0, n, n, 1) = f.B * dt;
   M(n, n + 1) = 1.0;
-  const Eigen::MatrixXd E = M.exp();
+  const Eigen::MatrixXd E = MatrixExponential(M);
   const Eigen::MatrixXd Phi = E.topLeftCorner(n, n);
   const Eigen::VectorXd G1 = E.block(0, n, n, 1), G2 = E.block(0, n + 1, n, 1);
   Eigen::VectorXd x = Eigen::VectorXd::Zero(n), y(u.size());

@@ -2,6 +2,7 @@
 // Kronecker-product solve, the REFERENCE.md section 4 quarter-car test vector and closed forms,
 // SciPy (tests/data/comfort_reference.py), and a time simulation on a generated ISO 8608 road.
 #include "gaintune/metrics/stationary.h"
+#include "gaintune/core/dense.h"
 
 #include <cmath>
 #include <cstdio>
@@ -16,7 +17,6 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <unsupported/Eigen/KroneckerProduct>
-#include <unsupported/Eigen/MatrixFunctions>
 
 #include "gaintune/metrics/iso2631.h"
 #include "gaintune/road/iso8608.h"
@@ -68,7 +68,7 @@ TEST(StationaryLyapunov, MatchesKroneckerSolveAndScalesByBalancing) {
     for (int j = 0; j < n; ++j) A0(i, j) = normal(rng);
     for (int j = 0; j < 3; ++j) G(i, j) = normal(rng);
   }
-  const double shift = A0.eigenvalues().real().maxCoeff() + 0.5;
+  const double shift = Eigenvalues(A0).real().maxCoeff() + 0.5;
   A0 -= shift * Eigen::MatrixXd::Identity(n, n);  // Hurwitz with margin 0.5
   const Eigen::MatrixXd Q0 = G * G.transpose();
   const Eigen::MatrixXd P0 = SolveContinuousLyapunov(A0, Q0);
@@ -252,7 +252,7 @@ struct FirstOrderHold {
     M.topLeftCorner(n, n) = F * dt;
     M.block(0, n, n, 1) = g * dt;
     M(n, n + 1) = 1.0;
-    const Eigen::MatrixXd E = M.exp();
+    const Eigen::MatrixXd E = MatrixExponential(M);
     Phi = E.topLeftCorner(n, n);
     G1 = E.block(0, n, n, 1);
     G2 = E.block(0, n + 1, n, 1);

@@ -21,6 +21,7 @@
 #include <thread>
 #include <vector>
 
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 namespace gaintune::testing {
@@ -93,10 +94,16 @@ inline Http Request(int port, const std::string& method, const std::string& targ
 // `gaintune serve` in a child process; stderr is collected and scanned for the bound port.
 class ServerProcess {
  public:
-  ServerProcess(const std::string& data_dir, const std::vector<std::string>& extra = {}) {
+  // wrapper: a command (absolute path first) that runs the server's command line, e.g. unshare
+  // for a server on a small file system of its own.
+  ServerProcess(const std::string& data_dir, const std::vector<std::string>& extra = {},
+                const std::vector<std::string>& wrapper = {}) {
     int fds[2];
     if (pipe(fds) != 0) throw std::runtime_error("pipe");
-    std::vector<std::string> args = {GAINTUNE_CLI, "serve", "--listen", "127.0.0.1:0", "--data", data_dir, "--quiet"};
+    std::vector<std::string> args = wrapper;
+    for (const std::string a : {std::string(GAINTUNE_CLI), std::string("serve"), std::string("--listen"),
+                                std::string("127.0.0.1:0"), std::string("--data"), data_dir, std::string("--quiet")})
+      args.push_back(a);
     args.insert(args.end(), extra.begin(), extra.end());
     pid_ = fork();
     if (pid_ == 0) {
@@ -141,10 +148,19 @@ class ServerProcess {
     }
     throw std::runtime_error("gaintune serve did not start: " + Log());
   }
+  // A sanitizer report in the server (ThreadSanitizer in .ci/tsan.sh, ASan/UBSan in
+  // .ci/sanitize.sh) fails the test that started it, whatever the test itself checked.
   ~ServerProcess() {
     if (pid_ > 0) Kill();
     if (reader_.joinable()) reader_.join();
     if (fd_ >= 0) close(fd_);
+    for (const char* marker : {"WARNING: ThreadSanitizer", "ERROR: AddressSanitizer", "ERROR: LeakSanitizer",
+                               "runtime error:"}) {
+      if (log_.find(marker) != std::string::npos) {
+        ADD_FAILURE() << "the server process reported \"" << marker << "\":\n" << log_;
+        break;
+      }
+    }
   }
   int port() const { return port_; }
   std::string url() const { return "http://127.0.0.1:" + std::to_string(port_); }

@@ -6,8 +6,13 @@
 // tuning optimum is K = (1, 1) in closed form.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
+#include <random>
 #include <set>
+#include <tuple>
+#include <vector>
 
 #include "gaintune/service/server.h"
 #include "service/service_harness.h"
@@ -36,6 +41,17 @@ json LongTuneProblem(long evaluations) {
   p["simulation"]["cross_check"] = false;
   p["designs"].push_back({{"name", "isres"}, {"method", "tune"}, {"algorithm", "GN_ISRES"}, {"start", "given"},
                           {"start_K", {{0.5, 2.0}}}, {"max_evaluations", evaluations}});
+  return p;
+}
+
+// COBYLA (ends in well under a second), then the long ISRES run.
+json FinishedThenLongTuneProblem(long evaluations) {
+  json p = LongTuneProblem(evaluations);
+  json isres = p["designs"].back();
+  p["designs"].erase(p["designs"].size() - 1);
+  p["designs"].push_back({{"name", "cobyla"}, {"method", "tune"}, {"algorithm", "LN_COBYLA"}, {"start", "given"},
+                          {"start_K", {{0.5, 2.0}}}, {"max_evaluations", 300}});
+  p["designs"].push_back(isres);
   return p;
 }
 
@@ -140,6 +156,50 @@ TEST(ServiceApi, TuneJobRunsThroughTheJobLayerAndServesTheCliResult) {
     EXPECT_EQ(h.status, 404) << bad;
     EXPECT_TRUE(h.Json().contains("error")) << bad;
   }
+
+  // The firmware export of the tuned design, taken from the job (no problem text, no K in the
+  // request): byte for byte the CLI's export of the same result file.
+  std::filesystem::create_directories(dir.path + "/fetched");
+  std::ofstream(dir.path + "/fetched/result.json") << result.body;
+  const json export_options = {{"design", "cobyla"}, {"sample_time_s", 0.01}};
+  const std::string export_id = Submit(port, {{"command", "export"}, {"from_job", id}, {"options", export_options}});
+  const json exported = WaitFinished(port, export_id);
+  ASSERT_EQ(exported["status"], "succeeded") << exported.dump();
+  const auto cli_export = RunCommand(std::string(GAINTUNE_CLI) + " export " + dir.path +
+                                     "/fetched/result.json --design cobyla --target c --sample-time 0.01 --out " +
+                                     dir.path + "/cli_export");
+  ASSERT_EQ(cli_export.code, 0) << cli_export.text;
+  int compared = 0;
+  for (const auto& f : std::filesystem::directory_iterator(dir.path + "/cli_export")) {
+    const std::string name = f.path().filename().string();
+    if (name.front() == '.') continue;
+    const Http art = Request(port, "GET", "/api/v1/jobs/" + export_id + "/artifacts/" + name);
+    ASSERT_EQ(art.status, 200) << name;
+    std::ifstream cf(f.path());
+    const std::string cli_text((std::istreambuf_iterator<char>(cf)), std::istreambuf_iterator<char>());
+    if (name.size() > 5 && name.compare(name.size() - 5, 5, ".json") == 0)
+      EXPECT_EQ(Comparable(json::parse(art.body)), Comparable(json::parse(cli_text))) << name;
+    else
+      EXPECT_EQ(art.body, cli_text) << name;
+    ++compared;
+  }
+  EXPECT_GE(compared, 4);  // .h, .c, _vectors.h, _test_main.c, .json
+  // Refused with the JSON path, nothing stored: a job that does not exist, a design it does not
+  // have, a problem and from_job together, a job with no designs to export.
+  const long jobs_before = Request(port, "GET", "/api/v1/jobs").Json()["jobs"].size();
+  for (const auto& [body, path, words] : std::vector<std::tuple<json, std::string, std::string>>{
+           {{{"command", "export"}, {"from_job", "0000000000000000"}, {"options", export_options}}, "/from_job", "no such job"},
+           {{{"command", "export"}, {"from_job", id}, {"options", {{"design", "nope"}, {"sample_time_s", 0.01}}}},
+            "/options/design", "no such design"},
+           {{{"command", "export"}, {"from_job", id}, {"problem", text}, {"options", export_options}}, "/problem", "not both"},
+           {{{"command", "export"}, {"from_job", export_id}, {"options", export_options}}, "/from_job", "no designs"},
+           {{{"command", "tune"}, {"from_job", id}}, "/from_job", "only an export"}}) {
+    const Http h = Request(port, "POST", "/api/v1/jobs", body.dump());
+    EXPECT_EQ(h.status, 400) << body.dump() << h.body;
+    EXPECT_EQ(h.Json()["path"], path) << h.body;
+    EXPECT_NE(h.Json()["error"].get<std::string>().find(words), std::string::npos) << h.body;
+  }
+  EXPECT_EQ(Request(port, "GET", "/api/v1/jobs").Json()["jobs"].size(), jobs_before);
 
   // A finished job cannot be cancelled; it can be deleted, with its artifacts.
   EXPECT_EQ(Request(port, "POST", "/api/v1/jobs/" + id + "/cancel").status, 409);
@@ -311,24 +371,30 @@ TEST(ServiceDurability, KillNineKeepsFinishedJobsAndResumesTheRunningOneFromItsC
   const std::string data = dir.path + "/data";
   const std::vector<std::string> args = {"--workers", "1", "--checkpoint-interval", "1"};
   std::string done, running, done_result;
+  json cobyla_finished;
   {
     ServerProcess server(data, args);
     const int port = server.port();
     done = Submit(port, {{"problem", FastTuneProblem()}});
     ASSERT_EQ(WaitFinished(port, done)["status"], "succeeded");
     done_result = Request(port, "GET", "/api/v1/jobs/" + done + "/result").body;
-    running = Submit(port, {{"problem", LongTuneProblem(60000)}});
-    // Wait for its first stored checkpoint, then kill -9.
+    running = Submit(port, {{"problem", FinishedThenLongTuneProblem(60000)}});
+    // Wait for a stored checkpoint of the ISRES run (COBYLA has finished by then), then kill -9.
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
     bool checkpointed = false;
     while (!checkpointed && std::chrono::steady_clock::now() < deadline) {
       const json ev = Events(port, running);  // kept: a range-for over a temporary's member would dangle
-      for (const auto& e : ev["events"]) checkpointed |= e["kind"] == "checkpoint_saved";
+      for (const auto& e : ev["events"]) {
+        if (e["kind"] == "design_finished" && e["design"] == "cobyla") cobyla_finished = e;
+        if (e["kind"] == "checkpoint_saved")
+          for (const auto& c : e["checkpoints"]) checkpointed |= c["design"] == "isres";
+      }
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     ASSERT_TRUE(checkpointed) << server.Log();
     server.Kill();
   }
+  ASSERT_FALSE(cobyla_finished.is_null());
   ServerProcess server(data, args);
   const int port = server.port();
   EXPECT_EQ(Request(port, "GET", "/api/v1/jobs/" + done).Json()["status"], "succeeded");
@@ -355,8 +421,122 @@ TEST(ServiceDurability, KillNineKeepsFinishedJobsAndResumesTheRunningOneFromItsC
       EXPECT_LE(d["tuning"]["evaluations"].get<long>(), 60000);
       EXPECT_GT(d["tuning"]["evaluations"].get<long>(), d["tuning"]["resumed_from"]["evaluations"].get<long>());
     }
+  // The tuner that had finished before the crash is not run again: reported as it ended.
+  bool saw_cobyla = false;
+  for (const auto& d : doc["designs"])
+    if (d["name"] == "cobyla") {
+      saw_cobyla = true;
+      ASSERT_TRUE(d["tuning"].contains("resumed_from")) << d["tuning"].dump();
+      EXPECT_EQ(d["tuning"]["evaluations"], cobyla_finished["evaluations"]);
+      EXPECT_EQ(d["tuning"]["resumed_from"]["evaluations"], cobyla_finished["evaluations"]);
+      EXPECT_EQ(d["tuning"]["status"], cobyla_finished["status"]);
+      // The same best point evaluated again: the same objective, bit for bit.
+      EXPECT_EQ(d["tuning"]["checkpoint"]["objective"].get<double>(), cobyla_finished["best_objective"].get<double>());
+    }
+  EXPECT_TRUE(saw_cobyla);
+  long cobyla_progress_after_restart = 0;
+  bool after_restart = false;
+  for (const auto& e : ev["events"]) {
+    after_restart |= e["kind"] == "job_resumed";
+    if (after_restart && e["kind"] == "tuner_progress" && e["design"] == "cobyla") ++cobyla_progress_after_restart;
+  }
+  EXPECT_EQ(cobyla_progress_after_restart, 0);
   // Nothing duplicated.
   EXPECT_EQ(Request(port, "GET", "/api/v1/jobs").Json()["jobs"].size(), 2u);
+}
+
+// A data folder on a full file system (a 4 MiB tmpfs in a mount namespace of the server's own,
+// made by unshare as an unprivileged user): a job whose outputs do not fit fails with the
+// system's message, stores no artifact, and the store stays consistent: the server keeps
+// serving, the failed job can be deleted, and then a small job succeeds in the freed space.
+TEST(ServiceDurability, DiskFullFailsTheJobWithItsMessageAndTheStoreStaysConsistent) {
+  TempDir dir;
+  const std::string mnt = dir.path + "/small";
+  std::filesystem::create_directories(mnt);
+  const std::vector<std::string> wrapper = {
+      "/usr/bin/unshare", "--user", "--map-root-user", "--mount", "/bin/sh", "-c",
+      "mount -t tmpfs -o size=4m tmpfs \"$0\" && exec \"$@\"", mnt};
+  if (RunCommand("/usr/bin/unshare --user --map-root-user --mount /bin/sh -c 'mount -t tmpfs -o size=1m tmpfs " +
+                 mnt + "'").code != 0)
+    GTEST_SKIP() << "unprivileged user and mount namespaces are not available here (unshare -U -m)";
+  ServerProcess server(mnt + "/data", {"--workers", "1"}, wrapper);
+  const int port = server.port();
+  // 40 s at a 0.1 ms output step: CSV and plots of tens of MiB.
+  json big = TrackingProblem();
+  big["simulation"]["output_step_s"] = 0.0001;
+  const std::string id = Submit(port, {{"problem", big}, {"command", "simulate"}});
+  const json job = WaitFinished(port, id, 120);
+  ASSERT_EQ(job["status"], "failed") << job.dump() << server.Log();
+  const std::string error = job["error"];
+  EXPECT_TRUE(error.find("No space left on device") != std::string::npos ||
+              error.find("database or disk is full") != std::string::npos)
+      << error;
+  EXPECT_EQ(Request(port, "GET", "/api/v1/jobs/" + id + "/artifacts").Json()["artifacts"].size(), 0u);
+  EXPECT_EQ(Request(port, "GET", "/api/v1/jobs/" + id + "/result").status, 404);
+  const json ev = Events(port, id);
+  ExpectNoGaps(ev);
+  EXPECT_EQ(ev["events"].back()["kind"], "job_failed") << ev.dump();
+  EXPECT_EQ(Request(port, "GET", "/healthz").status, 200);
+  EXPECT_EQ(Request(port, "DELETE", "/api/v1/jobs/" + id).status, 200);
+  json small = TrackingProblem();
+  small["simulation"]["output_step_s"] = 0.05;
+  const std::string ok = Submit(port, {{"problem", small}, {"command", "simulate"}});
+  const json done = WaitFinished(port, ok, 60);
+  EXPECT_EQ(done["status"], "succeeded") << done.dump() << server.Log();
+  EXPECT_EQ(Request(port, "GET", "/api/v1/jobs/" + ok + "/result").status, 200);
+  const json list = Request(port, "GET", "/api/v1/jobs").Json();
+  ASSERT_EQ(list["jobs"].size(), 1u);
+  EXPECT_EQ(list["jobs"][0]["id"], ok);
+}
+
+// --store postgresql://...: the same service on a PostgreSQL database (a fresh one on the server
+// that GAINTUNE_TEST_POSTGRES_URI names; .ci/run starts a throw-away cluster). The job and its
+// result live in the database: a server started after a kill -9 with another data folder serves
+// them unchanged.
+TEST(ServiceStore, PostgresStoreRunsAJobAndKeepsItAcrossARestart) {
+  const char* base = std::getenv("GAINTUNE_TEST_POSTGRES_URI");
+  if (!base || !*base)
+    GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set (eval \"$(bash tests/store/pg_cluster.sh start)\")";
+  const std::string admin = base;
+  std::random_device rd;
+  const std::string db = "gt_service_" + std::to_string(rd()) + std::to_string(rd());
+  const std::string uri = admin.substr(0, admin.rfind('/') + 1) + db;
+  const auto created = RunCommand("psql '" + admin + "' -v ON_ERROR_STOP=1 -qc 'CREATE DATABASE " + db + "'");
+  ASSERT_EQ(created.code, 0) << created.text;
+  TempDir dir;
+  std::string id, result;
+  {
+    ServerProcess server(dir.path + "/data1", {"--store", uri, "--workers", "1"});
+    const int port = server.port();
+    id = Submit(port, {{"problem", FastTuneProblem()}});
+    const json job = WaitFinished(port, id);
+    ASSERT_EQ(job["status"], "succeeded") << job.dump() << server.Log();
+    const Http r = Request(port, "GET", "/api/v1/jobs/" + id + "/result");
+    ASSERT_EQ(r.status, 200);
+    result = r.body;
+    for (const auto& d : r.Json()["designs"])
+      if (d["name"] == "cobyla") {
+        EXPECT_NEAR(d["K"][0][0].get<double>(), 1.0, kOptimumTolerance);
+        EXPECT_NEAR(d["K"][0][1].get<double>(), 1.0, kOptimumTolerance);
+      }
+    server.Kill();
+  }
+  {
+    ServerProcess server(dir.path + "/data2", {"--store", uri, "--workers", "1"});
+    const int port = server.port();
+    EXPECT_EQ(Request(port, "GET", "/api/v1/jobs/" + id).Json()["status"], "succeeded");
+    EXPECT_EQ(Request(port, "GET", "/api/v1/jobs/" + id + "/result").body, result);
+    const json ev = Events(port, id);
+    ExpectNoGaps(ev);
+    EXPECT_EQ(ev["events"].back()["kind"], "job_finished");
+    EXPECT_EQ(Request(port, "GET", "/api/v1/jobs").Json()["jobs"].size(), 1u);
+  }
+  // A store URI that is neither: refused before listening (exit 2) with the rule.
+  const auto bad = RunCommand(std::string(GAINTUNE_CLI) + " serve --listen 127.0.0.1:0 --data " + dir.path +
+                              "/d3 --store mysql://x");
+  EXPECT_EQ(bad.code, 2) << bad.text;
+  EXPECT_NE(bad.text.find("postgresql://"), std::string::npos) << bad.text;
+  RunCommand("psql '" + admin + "' -qc 'DROP DATABASE " + db + " WITH (FORCE)'");
 }
 
 TEST(ServiceDurability, SigtermCheckpointsAndRequeuesTheRunningJob) {

@@ -22,4 +22,10 @@ struct ResultDesign {
 // problem file that no longer loads, std::runtime_error for an unreadable file.
 ResultDesign LoadResultDesign(const std::string& result_path, const std::string& design);
 
+// The gain K of `design` in a result document's text (result.json / simulation.json), e.g. one a
+// job store holds; `where` names the document in messages. Throws std::invalid_argument (not
+// JSON, no such design with the list of those there, a malformed K).
+Eigen::MatrixXd GainOfResultText(const std::string& result_json_text, const std::string& design,
+                                 const std::string& where);
+
 }  // namespace gaintune::io

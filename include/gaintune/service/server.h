@@ -12,7 +12,10 @@ namespace gaintune::service {
 
 struct ServerOptions {
   std::string listen = "127.0.0.1:8080";  // host:port; port 0 picks a free one (printed at start)
-  std::string data_dir = "gaintune-data"; // holds gaintune.db (the store) and tmp/ (scratch files)
+  std::string data_dir = "gaintune-data"; // holds gaintune.db (the default store) and tmp/ (scratch files)
+  // The job store: "" = sqlite:DATA/gaintune.db; "sqlite:PATH" (one machine), or a PostgreSQL
+  // connection URI "postgresql://user@host:port/db?..." (a database that several machines share).
+  std::string store;
   int workers = 0;                         // jobs run at once; 0 = the machine's cores
   std::string token_file;                  // bearer token (first line); "" = no auth (loopback only)
   std::size_t max_body_bytes = 8u << 20;   // request body limit [bytes] (413 beyond)

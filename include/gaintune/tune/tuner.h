@@ -43,6 +43,14 @@ struct TunerCheckpoint {
   std::uint64_t seed = 1;       // the run's seed (a resume must use the same)
   double best_objective = NAN;  // objective of the best point
   bool feasible = false;
+  // The run had ended on its own when the checkpoint was taken (it was not interrupted): a resume
+  // then optimises nothing more and reports the run as it ended, from these (so a job resumed
+  // after a crash does not tune its finished designs again).
+  bool finished = false;
+  std::string status;                     // its stop reason
+  std::string algorithm;                  // as run, e.g. "AUGLAG(LN_BOBYQA)"
+  long simulations = 0;
+  std::vector<std::string> engines_used;
 };
 
 struct TuneResult {
@@ -64,7 +72,9 @@ struct TuneResult {
   std::optional<TunerCheckpoint> resumed_from;  // set when the run continued a checkpoint
 
   // The checkpoint of this run as it stands (best point, evaluations, wall time, start, seed).
-  TunerCheckpoint Checkpoint(std::uint64_t seed) const;
+  // `ended`: the run has returned (not a progress report during it); its checkpoint is then
+  // `finished` unless the run was interrupted.
+  TunerCheckpoint Checkpoint(std::uint64_t seed, bool ended) const;
 };
 
 // Called after each evaluation (for progress output); may be empty.
@@ -77,6 +87,8 @@ using ProgressFn = std::function<void(const TuneResult& so_far)>;
 // `resume` (may be null): continue that checkpoint with the remaining budget: the checkpoint's
 // point is evaluated first (so the run ends at least as good), the multi-start continues at its
 // start index with the same seeded perturbations, K0 and the bounds are those of the first run.
+// A checkpoint of a run that had ended (finished) is not continued: its best point is evaluated
+// once and the run reported as it ended (to tune further, start a new run from that gain).
 // Never throws for an optimiser failure: that is a status.
 TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
                     const ProgressFn& progress = {}, const std::atomic<bool>* stop = nullptr,

@@ -2,8 +2,6 @@
 // cursor), and a finished job's designs, responses and downloads. Talks only to /api/v1.
 'use strict';
 
-// The problem text of each job this page submitted (an export of a design needs it).
-const submitted = {};
 const state = { job: null, cursor: 0, series: {}, chart: null, responseChart: null, result: null, following: null };
 
 function token() { return localStorage.getItem('gaintune-token') || ''; }
@@ -12,15 +10,50 @@ function headers(extra) {
   if (token()) h['Authorization'] = 'Bearer ' + token();
   return h;
 }
-async function api(method, path, body) {
+// An answer that is not 2xx; status 401 (no token, or a wrong one) is also shown in #auth-message
+// and stops the page's polling until a token is entered (the change handler of #token).
+class ApiError extends Error {
+  constructor(status, message) { super(message); this.status = status; }
+}
+const auth = { blocked: false };
+function authMessage(used) {
+  return used ? 'the server refused this token (401): enter the right one above' : 'this server needs a token: enter it above';
+}
+function authFailed(used) {
+  if (used !== token()) return;  // the answer to a request sent with a token since replaced
+  auth.blocked = true;
+  const m = document.getElementById('auth-message');
+  m.textContent = authMessage(used);
+  m.hidden = false;
+}
+function authPassed() {
+  if (!auth.blocked && document.getElementById('auth-message').hidden) return;
+  auth.blocked = false;
+  const m = document.getElementById('auth-message');
+  m.textContent = '';
+  m.hidden = true;
+}
+// fetch with the token; resolves to the Response when it is 2xx, else throws an ApiError.
+async function send(method, path, body) {
+  const used = token();
   const init = { method, headers: headers(body ? { 'Content-Type': 'application/json' } : {}) };
   if (body) init.body = JSON.stringify(body);
   const r = await fetch(path, init);
-  const text = await r.text();
-  let json = null;
-  try { json = JSON.parse(text); } catch (e) { /* not JSON (a CSV artifact) */ }
-  if (!r.ok) throw new Error((json && json.error) || (r.status + ' ' + r.statusText));
-  return json !== null ? json : text;
+  if (r.ok) {
+    if (path.startsWith('/api/') && used === token()) authPassed();
+    return r;
+  }
+  let message = r.status + ' ' + r.statusText;
+  try { const j = JSON.parse(await r.text()); if (j && j.error) message = j.error; } catch (e) { /* not JSON */ }
+  if (r.status === 401) {
+    authFailed(used);
+    message = authMessage(used);
+  }
+  throw new ApiError(r.status, message);
+}
+async function api(method, path, body) {
+  const text = await (await send(method, path, body)).text();
+  try { return JSON.parse(text); } catch (e) { return text; /* not JSON (a CSV artifact) */ }
 }
 function fmt(v, digits) {
   if (v === null || v === undefined) return '–';
@@ -37,7 +70,19 @@ function el(tag, attrs, ...children) {
 }
 
 // ---- job list -----------------------------------------------------------------------------------
-async function refreshJobs() {
+// One request at a time: a call while one is under way shares it (no pile-up of slow polls).
+// (A new token starts a request of its own.)
+let jobsInFlight = null;
+function refreshJobs() {
+  if (!jobsInFlight || jobsInFlight.token !== token()) {
+    const p = loadJobs().finally(() => { if (jobsInFlight === p) jobsInFlight = null; });
+    p.token = token();
+    jobsInFlight = p;
+  }
+  return jobsInFlight;
+}
+async function loadJobs() {
+  const message = document.getElementById('jobs-message');
   try {
     const list = await api('GET', '/api/v1/jobs?limit=50');
     const body = document.querySelector('#jobs-table tbody');
@@ -50,10 +95,20 @@ async function refreshJobs() {
       tr.addEventListener('click', () => openJob(j.id));
       return tr;
     }));
-    document.getElementById('submit-message').textContent = '';
+    message.textContent = '';
   } catch (e) {
-    document.getElementById('submit-message').textContent = 'job list: ' + e.message;
+    // A 401 is said once, in #auth-message; the table is emptied (it may belong to another token).
+    if (e.status === 401) document.querySelector('#jobs-table tbody').replaceChildren();
+    message.textContent = e.status === 401 ? '' : 'job list: ' + e.message;
   }
+}
+// Polls the job list every 3 s, one request at a time; stops while the server wants a token.
+let jobsTimer = null;
+async function pollJobs() {
+  clearTimeout(jobsTimer);
+  jobsTimer = null;
+  await refreshJobs();
+  if (!auth.blocked && jobsTimer === null) jobsTimer = setTimeout(pollJobs, 3000);
 }
 
 // ---- submit -------------------------------------------------------------------------------------
@@ -78,7 +133,6 @@ async function submit(ev) {
     const designs = document.getElementById('designs').value.split(',').map((s) => s.trim()).filter((s) => s);
     if (designs.length) body.designs = designs;
     const r = await api('POST', '/api/v1/jobs', body);
-    submitted[r.id] = p.text;
     await refreshJobs();
     openJob(r.id);
   } catch (e) {
@@ -119,9 +173,10 @@ async function openJob(id) {
   document.getElementById('job-error').textContent = '';
   document.querySelectorAll('#jobs-table tbody tr').forEach((tr) => tr.classList.toggle('selected', tr.dataset.id === id));
   convergenceChart();
-  const token = Symbol(id);
-  state.following = token;
-  followEvents(id, token);
+  const ticket = Symbol(id);
+  state.following = ticket;
+  state.stalled = false;
+  followEvents(id, ticket);
 }
 
 function showStatus(status, error) {
@@ -132,17 +187,28 @@ function showStatus(status, error) {
   document.getElementById('job-error').textContent = error || '';
 }
 
-async function followEvents(id, token) {
-  while (state.following === token) {
+// Follows a job's events (long polls) until it is finished; a 401 stops it (state.stalled: the
+// token's change reopens the job), other errors are retried with a growing delay (2 s to 30 s).
+async function followEvents(id, ticket) {
+  let delay = 2000;
+  while (state.following === ticket) {
     let ev;
     try {
       ev = await api('GET', '/api/v1/jobs/' + id + '/events?after=' + state.cursor + '&wait_s=10');
     } catch (e) {
-      document.getElementById('job-error').textContent = e.message;
-      await new Promise((r) => setTimeout(r, 2000));
+      if (state.following !== ticket) return;
+      if (e.status === 401) {
+        state.stalled = true;
+        document.getElementById('job-error').textContent = '';
+        return;
+      }
+      document.getElementById('job-error').textContent = e.message + ' (trying again in ' + delay / 1000 + ' s)';
+      await new Promise((r) => setTimeout(r, delay));
+      delay = Math.min(2 * delay, 30000);
       continue;
     }
-    if (state.following !== token) return;
+    delay = 2000;
+    if (state.following !== ticket) return;
     for (const e of ev.events) {
       state.cursor = e.sequence;
       if ((e.kind === 'tuner_progress' || e.kind === 'design_finished') && e.evaluations > 0)
@@ -151,10 +217,17 @@ async function followEvents(id, token) {
     if (ev.events.length) state.chart.update();
     showStatus(ev.status);
     if (['succeeded', 'failed', 'cancelled'].includes(ev.status) && ev.events.length === 0) {
-      const job = await api('GET', '/api/v1/jobs/' + id);
-      showStatus(job.status, job.error);
-      refreshJobs();
-      if (job.result_url) await showResult(job);
+      try {
+        const job = await api('GET', '/api/v1/jobs/' + id);
+        if (state.following !== ticket) return;
+        showStatus(job.status, job.error);
+        refreshJobs();
+        if (job.result_url) await showResult(job);
+      } catch (e) {
+        if (state.following !== ticket) return;
+        if (e.status === 401) state.stalled = true;
+        else document.getElementById('job-error').textContent = 'result: ' + e.message;
+      }
       return;
     }
   }
@@ -207,11 +280,34 @@ async function showResult(job) {
   document.getElementById('signal-select').onchange = () => plotResponses(job.id, csvs, sel.value);
   if (scenarios.length) plotResponses(job.id, csvs, scenarios.includes('road_step') ? 'road_step' : scenarios[0]);
   if (scenarios.includes('road_step')) sel.value = 'road_step';
-  const dl = document.getElementById('downloads');
-  dl.replaceChildren(...arts.artifacts.map((a) => el('li', {}, el('a', { href: a.url, download: a.path.split('/').pop() }, a.path), ' (' + a.size + ' bytes)')));
-  if (token()) dl.prepend(el('li', {}, 'downloads need the token: use gaintune fetch ' + job.id));
+  document.getElementById('downloads').replaceChildren(...arts.artifacts.map(downloadItem));
+  document.getElementById('downloads-message').textContent = '';
   const ex = document.getElementById('export-design');
   ex.replaceChildren(...designs.filter((d) => d.K && !d.error).map((d) => el('option', { value: d.name }, d.name)));
+}
+
+// Downloads: a plain link cannot send the Authorization header, so a click fetches the artifact
+// with it and saves the bytes through a Blob URL under the artifact's file name.
+function downloadItem(a) {
+  const name = a.path.split('/').pop();
+  const link = el('a', { href: a.url, download: name, class: 'download', 'data-path': a.path }, a.path);
+  link.addEventListener('click', (ev) => { ev.preventDefault(); download(a.url, name); });
+  return el('li', {}, link, ' (' + a.size + ' bytes)');
+}
+async function download(url, name) {
+  const message = document.getElementById('downloads-message');
+  message.textContent = '';
+  try {
+    const blob = await (await send('GET', url)).blob();
+    const href = URL.createObjectURL(blob);
+    const save = el('a', { href, download: name });
+    document.body.append(save);
+    save.click();
+    save.remove();
+    setTimeout(() => URL.revokeObjectURL(href), 60000);
+  } catch (e) {
+    message.textContent = name + ': ' + e.message;
+  }
 }
 
 function parseCsv(text) {
@@ -259,34 +355,29 @@ async function exportFirmware(ev) {
   const msg = document.getElementById('export-message');
   msg.textContent = '';
   try {
-    const job = await api('GET', '/api/v1/jobs/' + state.job);
-    const rq = JSON.parse(JSON.stringify(state.result));
+    // The server takes the job's problem and the design's gain from its result (from_job).
     const name = document.getElementById('export-design').value;
-    const d = rq.designs.find((x) => x.name === name);
-    const problem = await problemOfJob(job);
-    const r = await api('POST', '/api/v1/jobs', { problem, command: 'export',
-      options: { design: name, sample_time_s: Number(document.getElementById('export-ts').value), K: d.K } });
+    const r = await api('POST', '/api/v1/jobs', { command: 'export', from_job: state.job,
+      options: { design: name, sample_time_s: Number(document.getElementById('export-ts').value) } });
     await refreshJobs();
     openJob(r.id);
   } catch (e) {
     msg.textContent = e.message;
   }
 }
-async function problemOfJob(job) {
-  if (submitted[job.id]) return submitted[job.id];
-  const p = await problemText();
-  return p.text;
-}
 
-document.getElementById('submit-form').addEventListener('submit', submit);
 document.getElementById('export-form').addEventListener('submit', exportFirmware);
 document.getElementById('cancel-button').addEventListener('click', async () => {
   try { await api('POST', '/api/v1/jobs/' + state.job + '/cancel'); } catch (e) { document.getElementById('job-error').textContent = e.message; }
 });
 const tokenInput = document.getElementById('token');
 tokenInput.value = token();
-tokenInput.addEventListener('change', () => { localStorage.setItem('gaintune-token', tokenInput.value); refreshJobs(); });
-refreshJobs();
-setInterval(refreshJobs, 3000);
+tokenInput.addEventListener('change', () => {
+  localStorage.setItem('gaintune-token', tokenInput.value.trim());
+  authPassed();  // until the server says otherwise
+  pollJobs();
+  if (state.job && state.stalled) openJob(state.job);
+});
+pollJobs();
 const params = new URLSearchParams(location.search);
 if (params.get('job')) openJob(params.get('job'));
