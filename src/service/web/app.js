@@ -366,6 +366,7 @@ async function exportFirmware(ev) {
   }
 }
 
+document.getElementById('submit-form').addEventListener('submit', submit);
 document.getElementById('export-form').addEventListener('submit', exportFirmware);
 document.getElementById('cancel-button').addEventListener('click', async () => {
   try { await api('POST', '/api/v1/jobs/' + state.job + '/cancel'); } catch (e) { document.getElementById('job-error').textContent = e.message; }
