@@ -145,7 +145,7 @@ record() {
 
 date_utc=$(date -u +%Y-%m-%dT%H:%M:%SZ)
 commit=$(git -C "$root" rev-parse HEAD 2>/dev/null || echo unknown)
-subject=$(git -C "$root" log -1 --format=%s 2>/dev/null | cut -c1-100)
+subject=$(git -C "$root" log -1 --format=%s 2>/dev/null)
 dirty=$(git -C "$root" status --porcelain --untracked-files=no 2>/dev/null | wc -l)
 version=$("$gaintune" --version 2>&1 | head -n 1)
 binary_time=$(date -u -r "$gaintune" +%Y-%m-%dT%H:%M:%SZ)
