@@ -399,7 +399,9 @@ TEST(ServiceDurability, KillNineKeepsFinishedJobsAndResumesTheRunningOneFromItsC
   const int port = server.port();
   EXPECT_EQ(Request(port, "GET", "/api/v1/jobs/" + done).Json()["status"], "succeeded");
   EXPECT_EQ(Request(port, "GET", "/api/v1/jobs/" + done + "/result").body, done_result);
-  const json job = WaitFinished(port, running, 40);
+  // The rest of the 60 000 ISRES evaluations: seconds in a release build, a minute or more under
+  // ThreadSanitizer.
+  const json job = WaitFinished(port, running, 300);
   ASSERT_EQ(job["status"], "succeeded") << job.dump() << server.Log();
   EXPECT_EQ(job["attempts"], 2);
   const json ev = Events(port, running);
@@ -514,7 +516,8 @@ TEST(ServiceStore, PostgresStoreRunsAJobAndKeepsItAcrossARestart) {
     const Http r = Request(port, "GET", "/api/v1/jobs/" + id + "/result");
     ASSERT_EQ(r.status, 200);
     result = r.body;
-    for (const auto& d : r.Json()["designs"])
+    const json doc = r.Json();  // kept: a range-for over a temporary's member would dangle
+    for (const auto& d : doc["designs"])
       if (d["name"] == "cobyla") {
         EXPECT_NEAR(d["K"][0][0].get<double>(), 1.0, kOptimumTolerance);
         EXPECT_NEAR(d["K"][0][1].get<double>(), 1.0, kOptimumTolerance);
