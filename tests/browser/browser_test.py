@@ -49,6 +49,15 @@ except ImportError:
         websocket = None
 
 
+
+def file_tail(path, n=30):
+    """The last n lines of a log file ('' when it cannot be read)."""
+    try:
+        with open(path, 'rb') as f:
+            return b''.join(f.readlines()[-n:]).decode(errors='replace')
+    except OSError:
+        return ''
+
 class Failure(Exception):
     pass
 
@@ -138,11 +147,7 @@ class Server:
         return json.loads(data)
 
     def log_tail(self, n=30):
-        try:
-            with open(self.log_path, 'rb') as f:
-                return b''.join(f.readlines()[-n:]).decode(errors='replace')
-        except OSError:
-            return ''
+        return file_tail(self.log_path, n)
 
     def stop(self):
         if self.proc.poll() is None:
@@ -309,11 +314,7 @@ class Browser:
         log('screenshot ' + path)
 
     def log_tail(self, n=30):
-        try:
-            with open(self.log_path, 'rb') as f:
-                return b''.join(f.readlines()[-n:]).decode(errors='replace')
-        except OSError:
-            return ''
+        return file_tail(self.log_path, n)
 
     def stop(self):
         try:
