@@ -77,15 +77,16 @@ endif()
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
+# The commit recorded in results' provenance is read at build time, not at configure time
+# (a configured tree rebuilt after a commit names the new commit).
 find_package(Git QUIET)
-set(GAINTUNE_GIT_COMMIT "unknown")
-if(GIT_FOUND AND EXISTS "${PROJECT_SOURCE_DIR}/.git")
-  execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse --short=12 HEAD
-                  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-                  OUTPUT_VARIABLE GAINTUNE_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE
-                  ERROR_QUIET)
-endif()
-configure_file(src/core/version.cc.in ${PROJECT_BINARY_DIR}/generated/version.cc @ONLY)
+add_custom_target(gaintune_version
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DIN=${PROJECT_SOURCE_DIR}/src/core/version.cc.in
+          -DOUT=${PROJECT_BINARY_DIR}/generated/version.cc -DPROJECT_VERSION=${PROJECT_VERSION}
+          "-DGIT_EXECUTABLE=${GIT_EXECUTABLE}" -P ${PROJECT_SOURCE_DIR}/cmake/git_commit.cmake
+  BYPRODUCTS ${PROJECT_BINARY_DIR}/generated/version.cc
+  COMMENT "Reading the git commit"
+  VERBATIM)
 
 # The library: every .cc under src/ except the CLI.
 file(GLOB_RECURSE GAINTUNE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cc)
@@ -98,6 +99,7 @@ if(NOT GAINTUNE_BUILD_SERVICE)
 endif()
 add_library(gaintune ${GAINTUNE_SOURCES} ${PROJECT_BINARY_DIR}/generated/version.cc)
 add_library(gaintune::gaintune ALIAS gaintune)
+add_dependencies(gaintune gaintune_version)
 if(GAINTUNE_SANITIZER_LINK)
   # A sanitized static library needs the sanitizer runtimes wherever it is linked (the installed
   # package's consumers too).

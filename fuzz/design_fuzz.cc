@@ -23,7 +23,7 @@
 
 #include <Eigen/Dense>
 
-#include "gaintune/design/linalg.h"
+#include "gaintune/core/linalg.h"
 #include "gaintune/design/lqr.h"
 #include "gaintune/design/pole_placement.h"
 #include "gaintune/io/problem_file.h"
@@ -123,10 +123,10 @@ void Designs(Reader& in, int mode) {
     }
     case 4: {
       for (bool discrete : {false, true}) {
-        const d::StabilisabilityVerdict v = d::CheckStabilisability(A, B, discrete);
-        Check((v.kind == d::StabilisabilityVerdict::kStabilisable) == v.message.empty());
+        const linalg::StabilisabilityVerdict v = linalg::CheckStabilisability(A, B, discrete);
+        Check((v.kind == linalg::StabilisabilityVerdict::kStabilisable) == v.message.empty());
       }
-      for (const d::ModeTest& t : d::ClassifyModes(A, B)) Check(t.rho >= 0 && t.rho <= 1);
+      for (const linalg::ModeTest& t : linalg::ClassifyModes(A, B)) Check(t.rho >= 0 && t.rho <= 1);
       break;
     }
     default: {

@@ -10,7 +10,7 @@
 #include <vector>
 
 
-#include "gaintune/design/linalg.h"
+#include "gaintune/core/linalg.h"
 
 namespace gaintune::design {
 namespace {
@@ -163,7 +163,7 @@ Scaling ChooseScaling(const Problem& p, bool balance) {
   for (Eigen::Index j = 0; j < m; ++j) sc.s(j) = std::exp2(std::round(-0.5 * std::log2(p.R(j, j))));
   if (balance) {
     const Reduced r = Reduce(p);
-    sc.d = BalancingScaling(r.A, r.G, r.Q);
+    sc.d = linalg::BalancingScaling(r.A, r.G, r.Q);
   } else {
     sc.d = Eigen::VectorXd::Ones(p.A.rows());
   }
@@ -216,7 +216,7 @@ double RelativeResidual(const Residual& r) {
 }
 
 // X = U21 U11^-1 from a basis [U11; U21] of the stable subspace.
-Eigen::MatrixXd GraphSolution(const char* fn, const Problem& p, const OrderedSchur& s, Eigen::Index n) {
+Eigen::MatrixXd GraphSolution(const char* fn, const Problem& p, const linalg::OrderedSchur& s, Eigen::Index n) {
   const Eigen::MatrixXcd U11 = s.U.topLeftCorner(n, n);
   const Eigen::MatrixXcd U21 = s.U.bottomLeftCorner(n, n);
   Eigen::PartialPivLU<Eigen::MatrixXcd> lu(U11.transpose());
@@ -228,9 +228,9 @@ Eigen::MatrixXd GraphSolution(const char* fn, const Problem& p, const OrderedSch
   return 0.5 * (X + X.transpose());
 }
 
-std::string PbhMessage(const PbhDefect& d, Eigen::Index n) {
+std::string PbhMessage(const linalg::PbhDefect& d, Eigen::Index n) {
   std::ostringstream os;
-  os << "mode " << FormatComplex(d.eigenvalue) << " is %s (PBH rank " << d.rank << " < " << n << ")";
+  os << "mode " << linalg::FormatComplex(d.eigenvalue) << " is %s (PBH rank " << d.rank << " < " << n << ")";
   return os.str();
 }
 
@@ -255,11 +255,11 @@ std::vector<std::string> CheckModes(const char* fn, const Problem& orig, const P
     return discrete ? std::abs(std::abs(z) - 1.0) <= tol : std::abs(z.real()) <= tol * scale;
   };
   std::vector<std::string> warnings;
-  const StabilisabilityVerdict stab = CheckStabilisability(orig.A, orig.B, discrete);
-  if (stab.kind == StabilisabilityVerdict::kNotStabilisable) {
+  const linalg::StabilisabilityVerdict stab = linalg::CheckStabilisability(orig.A, orig.B, discrete);
+  if (stab.kind == linalg::StabilisabilityVerdict::kNotStabilisable) {
     Fail(fn, "(A, B) is not stabilisable: " + stab.message);
   }
-  if (stab.kind == StabilisabilityVerdict::kInconclusive) warnings.push_back(stab.message);
+  if (stab.kind == linalg::StabilisabilityVerdict::kInconclusive) warnings.push_back(stab.message);
   if (!p.indefinite.empty()) {
     // Detectability from Q means nothing for an indefinite weight: the Hamiltonian (pencil) test
     // and the closed-loop check after the solve decide whether a stabilising solution exists.
@@ -273,7 +273,7 @@ std::vector<std::string> CheckModes(const char* fn, const Problem& orig, const P
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> qeig(r.Q);
   const Eigen::MatrixXd Ct =
       qeig.eigenvectors() * qeig.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
-  const auto unobs = UncontrollableModes(r.A.transpose(), Ct,
+  const auto unobs = linalg::UncontrollableModes(r.A.transpose(), Ct,
                                          options.require_detectable
                                              ? std::function<bool(cd)>(not_stable)
                                              : std::function<bool(cd)>(on_boundary),
@@ -333,19 +333,19 @@ LqrResult Finish(const Problem& orig, const Problem& sp, const Scaling& sc,
   // Conditioning of the balanced problem.
   try {
     if (discrete) {
-      out.lyapunov_inverse_norm = EstimateInverseOneNorm(
+      out.lyapunov_inverse_norm = linalg::EstimateInverseOneNorm(
           static_cast<int>(n),
-          [&](const Eigen::MatrixXd& E) { return SolveDiscreteLyapunov(Acl, -E); },
-          [&](const Eigen::MatrixXd& E) { return SolveDiscreteLyapunov(Acl.transpose(), -E); });
+          [&](const Eigen::MatrixXd& E) { return linalg::SolveDiscreteLyapunov(Acl, -E); },
+          [&](const Eigen::MatrixXd& E) { return linalg::SolveDiscreteLyapunov(Acl.transpose(), -E); });
       const Eigen::MatrixXd S = sp.R + sp.B.transpose() * Xs * sp.B;
       const double num = OneNorm(sp.Q) + OneNorm(sp.A.transpose() * Xs * sp.A) +
                          OneNorm(rs.K.transpose() * S * rs.K);
       out.condition_estimate = out.lyapunov_inverse_norm * num / OneNorm(Xs);
     } else {
-      out.lyapunov_inverse_norm = EstimateInverseOneNorm(
+      out.lyapunov_inverse_norm = linalg::EstimateInverseOneNorm(
           static_cast<int>(n),
-          [&](const Eigen::MatrixXd& E) { return SolveContinuousLyapunov(Acl, -E); },
-          [&](const Eigen::MatrixXd& E) { return SolveContinuousLyapunov(Acl.transpose(), -E); });
+          [&](const Eigen::MatrixXd& E) { return linalg::SolveContinuousLyapunov(Acl, -E); },
+          [&](const Eigen::MatrixXd& E) { return linalg::SolveContinuousLyapunov(Acl.transpose(), -E); });
       const Eigen::MatrixXd G = sp.B * Eigen::LLT<Eigen::MatrixXd>(sp.R).solve(sp.B.transpose());
       const double nx = OneNorm(Xs);
       const double num = OneNorm(sp.Q) + 2 * OneNorm(sp.A) * nx + OneNorm(G) * nx * nx;
@@ -366,7 +366,7 @@ void RequireStableLoop(const char* fn, const Problem& p, const Eigen::VectorXcd&
   for (Eigen::Index i = 0; i < poles.size(); ++i) {
     const cd z = poles(i);
     if (discrete ? std::abs(z) < 1.0 : z.real() < 0.0) continue;
-    NoSolution(fn, p, "the Riccati solution found does not stabilise the loop (closed-loop pole " + FormatComplex(z) +
+    NoSolution(fn, p, "the Riccati solution found does not stabilise the loop (closed-loop pole " + linalg::FormatComplex(z) +
                           ")");
   }
 }
@@ -414,12 +414,12 @@ LqrResult ContinuousLqr(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   Eigen::MatrixXd H(2 * n, 2 * n);
   H << r.A, -r.G, -r.Q, -r.A.transpose();
   const double h_scale = std::max(OneNorm(H), std::numeric_limits<double>::min());
-  const OrderedSchur s =
-      OrderedComplexSchur(H.cast<cd>(), [](cd z) { return z.real() < 0.0; });
+  const linalg::OrderedSchur s =
+      linalg::OrderedComplexSchur(H.cast<cd>(), [](cd z) { return z.real() < 0.0; });
   for (Eigen::Index i = 0; i < 2 * n; ++i) {
     const cd z = s.T(i, i);
     if (std::abs(z.real()) <= options.boundary_tolerance * h_scale || s.num_selected != n) {
-      NoSolution(fn, sp, "the Hamiltonian has eigenvalues on the imaginary axis (e.g. " + FormatComplex(z) +
+      NoSolution(fn, sp, "the Hamiltonian has eigenvalues on the imaginary axis (e.g. " + linalg::FormatComplex(z) +
                              "); no stabilising solution exists to working precision");
     }
   }
@@ -430,7 +430,7 @@ LqrResult ContinuousLqr(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
       Xs, options.max_refinement_steps, [&](const Eigen::MatrixXd& X) { return CareResidual(sp, X); },
       [&](const Eigen::MatrixXd&, const Residual& res) {
         const Eigen::MatrixXd Acl = sp.A - sp.B * res.K;
-        return SolveContinuousLyapunov(Acl, res.res.cast<double>());
+        return linalg::SolveContinuousLyapunov(Acl, res.res.cast<double>());
       });
   LqrResult out = Finish(orig, sp, sc, Xs, /*discrete=*/false);
   RequireStableLoop(fn, sp, out.closed_loop_poles, /*discrete=*/false);
@@ -467,13 +467,13 @@ LqrResult DiscreteLqr(const Eigen::MatrixXd& Ad, const Eigen::MatrixXd& Bd,
                        "solution exists");
   }
   const Eigen::MatrixXd W = lu.solve(M - L);
-  const OrderedSchur s = OrderedComplexSchur(W.cast<cd>(), [](cd z) { return z.real() < 0.0; });
+  const linalg::OrderedSchur s = linalg::OrderedComplexSchur(W.cast<cd>(), [](cd z) { return z.real() < 0.0; });
   for (Eigen::Index i = 0; i < 2 * n; ++i) {
     const cd mu = s.T(i, i);
     if (std::abs(mu.real()) <= options.boundary_tolerance * std::max(1.0, std::abs(mu)) ||
         s.num_selected != n) {
       const cd lambda = (1.0 + mu) / (1.0 - mu);
-      NoSolution(fn, sp, "the symplectic pencil has eigenvalues on the unit circle (e.g. " + FormatComplex(lambda) +
+      NoSolution(fn, sp, "the symplectic pencil has eigenvalues on the unit circle (e.g. " + linalg::FormatComplex(lambda) +
                              "); no stabilising solution exists to working precision");
     }
   }
@@ -484,7 +484,7 @@ LqrResult DiscreteLqr(const Eigen::MatrixXd& Ad, const Eigen::MatrixXd& Bd,
       Xs, options.max_refinement_steps, [&](const Eigen::MatrixXd& X) { return DareResidual(sp, X); },
       [&](const Eigen::MatrixXd&, const Residual& res) {
         const Eigen::MatrixXd Acl = sp.A - sp.B * res.K;
-        return SolveDiscreteLyapunov(Acl, res.res.cast<double>());
+        return linalg::SolveDiscreteLyapunov(Acl, res.res.cast<double>());
       });
   LqrResult out = Finish(orig, sp, sc, Xs, /*discrete=*/true);
   RequireStableLoop(fn, sp, out.closed_loop_poles, /*discrete=*/true);

@@ -9,7 +9,7 @@
 #include <stdexcept>
 #include <vector>
 
-#include "gaintune/design/linalg.h"
+#include "gaintune/core/linalg.h"
 
 namespace gaintune::design {
 namespace {
@@ -113,7 +113,7 @@ double UnitColumnCondition(Eigen::MatrixXcd V) {
 
 std::string PoleList(const Eigen::VectorXcd& p) {
   std::string s;
-  for (Eigen::Index i = 0; i < p.size(); ++i) s += (i ? ", " : "") + FormatComplex(p(i));
+  for (Eigen::Index i = 0; i < p.size(); ++i) s += (i ? ", " : "") + linalg::FormatComplex(p(i));
   return s;
 }
 
@@ -156,7 +156,7 @@ Eigen::RowVectorXd SingleInputGain(const Eigen::MatrixXd& A, const Eigen::Vector
         if (!taken[i] && Same(poles(i), rest(j), kUncontrollableMatch) &&
             (best < 0 || std::abs(poles(i) - rest(j)) < std::abs(poles(best) - rest(j))))
           best = i;
-      if (best < 0) Fail("mode " + FormatComplex(rest(j)) + " is uncontrollable and cannot be moved; asked " + PoleList(poles));
+      if (best < 0) Fail("mode " + linalg::FormatComplex(rest(j)) + " is uncontrollable and cannot be moved; asked " + PoleList(poles));
       taken[best] = true;
     }
   }
@@ -461,7 +461,7 @@ PlacementResult PlacePoles(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
           break;
         }
       }
-      if (partner < 0) Fail("complex pole " + FormatComplex(p(i)) + " given without its conjugate");
+      if (partner < 0) Fail("complex pole " + linalg::FormatComplex(p(i)) + " given without its conjugate");
       used[partner] = true;
       t.pole = p(i).imag() > 0 ? p(i) : std::conj(p(i));
       t.complex_pair = true;
@@ -492,7 +492,7 @@ PlacementResult PlacePoles(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
       // diagonalisable (MATLAB's place and SciPy's place_poles have the same rule). A single
       // input has a unique gain and is placed below, Jordan block and all.
       std::ostringstream os;
-      os << "pole " << FormatComplex(targets[a].pole) << " repeated " << count << " times exceeds rank(B) = " << r
+      os << "pole " << linalg::FormatComplex(targets[a].pole) << " repeated " << count << " times exceeds rank(B) = " << r
          << ": with " << r << " independent inputs at most " << r
          << " closed-loop eigenvectors can share one eigenvalue, the loop staying diagonalisable (the rule of "
             "MATLAB's place); give distinct poles (e.g. spread by 1 %)";
@@ -502,7 +502,7 @@ PlacementResult PlacePoles(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   const Eigen::MatrixXd Wr = bsvd.matrixV().leftCols(r);
 
   // Balanced coordinates x = D x~, input scaling u_r = S u~ (powers of two, exact).
-  const Eigen::VectorXd d = options.balance ? BalancingScaling(A, Eigen::MatrixXd(), Eigen::MatrixXd())
+  const Eigen::VectorXd d = options.balance ? linalg::BalancingScaling(A, Eigen::MatrixXd(), Eigen::MatrixXd())
                                             : Eigen::VectorXd::Ones(n);
   const Eigen::MatrixXd As = d.cwiseInverse().asDiagonal() * A * d.asDiagonal();
   Eigen::MatrixXd Bs = d.cwiseInverse().asDiagonal() * (B * Wr);
@@ -513,12 +513,12 @@ PlacementResult PlacePoles(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
     Bs.col(j) *= s(j);
   }
 
-  const auto unctrl = UncontrollableModes(As, Bs, [](cd) { return true; }, options.rank_tolerance);
-  for (const PbhDefect& u : unctrl) {
+  const auto unctrl = linalg::UncontrollableModes(As, Bs, [](cd) { return true; }, options.rank_tolerance);
+  for (const linalg::PbhDefect& u : unctrl) {
     bool asked = false;
     for (Eigen::Index i = 0; i < n; ++i) asked = asked || Same(u.eigenvalue, p(i), kUncontrollableMatch);
     if (!asked) {
-      Fail("mode " + FormatComplex(u.eigenvalue) + " is uncontrollable and cannot be moved; asked " +
+      Fail("mode " + linalg::FormatComplex(u.eigenvalue) + " is uncontrollable and cannot be moved; asked " +
            PoleList(p));
     }
   }
@@ -529,7 +529,7 @@ PlacementResult PlacePoles(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   for (Target& t : targets) {
     EigenvectorSubspace(As, Bs, t, options.rank_tolerance);
     const Eigen::Index dim = t.Qb.cols();
-    if (dim == 0) Fail("no eigenvector for pole " + FormatComplex(t.pole) + " (subspace is empty)");
+    if (dim == 0) Fail("no eigenvector for pole " + linalg::FormatComplex(t.pole) + " (subspace is empty)");
     t.v = t.Qb.col(t.copy % dim);
   }
 

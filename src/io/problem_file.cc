@@ -1,7 +1,7 @@
 #include "gaintune/io/problem_file.h"
 
 #include "gaintune/core/vocabulary.h"
-#include "gaintune/design/linalg.h"
+#include "gaintune/core/linalg.h"
 
 #include <algorithm>
 #include <cctype>
@@ -14,6 +14,7 @@
 
 #include "gaintune/road/iso8608.h"
 #include "gaintune/road/profiles.h"
+#include "gaintune/sim/simulator.h"
 #include "io/json_reader.h"
 
 namespace gaintune::io {
@@ -187,9 +188,9 @@ void CheckStabilisable(const JsonNode& where, const Problem& pr) {
   const int ni = pr.controller.num_integrators();
   Eigen::MatrixXd A0, B0;
   sim::AugmentedPlant(s, pr.controller, &A0, &B0);
-  // One rule for the loader and LQR (design::CheckStabilisability): only a clearly uncontrollable
+  // One rule for the loader and LQR (linalg::CheckStabilisability): only a clearly uncontrollable
   // unstable mode refuses; a numerically inconclusive one does not.
-  const auto modes = design::UnstabilisableModes(A0, B0, s.is_discrete());
+  const auto modes = linalg::UnstabilisableModes(A0, B0, s.is_discrete());
   std::ostringstream bad;
   int count = 0;
   for (const auto& z : modes) {
@@ -271,7 +272,7 @@ road::Signal ReadInput(const JsonNode& in, const std::string& base_dir, const si
         in.At("length_m").FailValue("length_m / (speed * output step) = " +
                                     Fmt(o.length_m / (o.speed_m_per_s * dt)) +
                                     " samples exceeds the limit " + std::to_string(limits.max_samples));
-      const int samples = static_cast<int>(std::ceil(sim.horizon_s / dt - 1e-9)) + 1;
+      const int samples = static_cast<int>(sim::OutputGridSize(sim.horizon_s, dt));
       Eigen::VectorXd z;
       try {
         z = road::GenerateRoadProfile(o, dt, samples);

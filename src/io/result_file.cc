@@ -36,7 +36,7 @@ OJson Vector(const Eigen::VectorXd& v) {
 
 void PutSettling(OJson& o, const char* key, const metrics::Settling& s) {
   o[std::string(key) + "_s"] = Opt(s.time());
-  o[std::string(key) + "_status"] = metrics::ToString(s.status);
+  o[std::string(key) + "_status"] = std::string(ToString(s.status));
 }
 
 // The metrics of one output; `computed` false (a failed simulation, or an output a selective

@@ -1,6 +1,6 @@
 #include "gaintune/metrics/stationary.h"
 #include "gaintune/core/dense.h"
-#include "gaintune/design/linalg.h"
+#include "gaintune/core/linalg.h"
 
 #include <algorithm>
 #include <cmath>
@@ -79,9 +79,9 @@ Eigen::MatrixXd Lyapunov(const char* where, const Eigen::MatrixXd& A, const Eige
   }
 
   // Balance: A = D Ab D^-1, then Ab Pb + Pb Ab' + D^-1 Q D^-1 = 0 with P = D Pb D. The one
-  // balancing and the one Lyapunov kernel of design/linalg.h (its convention A' X + X A + Q = 0,
+  // balancing and the one Lyapunov kernel of core/linalg.h (its convention A' X + X A + Q = 0,
   // here with Ab' for A).
-  const Eigen::VectorXd D = design::BalancingScaling(A, Eigen::MatrixXd(), Eigen::MatrixXd());
+  const Eigen::VectorXd D = linalg::BalancingScaling(A, Eigen::MatrixXd(), Eigen::MatrixXd());
   const Eigen::MatrixXd Ab = D.cwiseInverse().asDiagonal() * A * D.asDiagonal();
   const Eigen::MatrixXd Qsym = 0.5 * (Q + Q.transpose());
   const Eigen::MatrixXd Qb = D.cwiseInverse().asDiagonal() * Qsym * D.cwiseInverse().asDiagonal();
@@ -91,7 +91,7 @@ Eigen::MatrixXd Lyapunov(const char* where, const Eigen::MatrixXd& A, const Eige
   Eigen::VectorXcd lambda;
   Eigen::MatrixXd Pb;
   try {
-    Pb = design::SolveContinuousLyapunov(Ab.transpose(), Qb, &lambda);
+    Pb = linalg::SolveContinuousLyapunov(Ab.transpose(), Qb, &lambda);
   } catch (const std::runtime_error&) {
     CheckHurwitz(where, Eigenvalues(Ab));
     throw;

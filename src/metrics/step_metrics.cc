@@ -8,6 +8,25 @@
 #include <sstream>
 #include <stdexcept>
 
+namespace gaintune {
+
+template <>
+const std::vector<VocabularyEntry<metrics::SettlingStatus>>& VocabularyTable<metrics::SettlingStatus>() {
+  static const std::vector<VocabularyEntry<metrics::SettlingStatus>> t = {
+      {metrics::SettlingStatus::kSettled, "settled", "the output enters its band and stays in it to the horizon"},
+      {metrics::SettlingStatus::kNotSettled, "not_settled_within_horizon",
+       "the output is outside its band at the horizon (or its final value is not reached)"},
+      {metrics::SettlingStatus::kUndefined, "undefined", "no settling time: the band is zero or the signal not finite"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<metrics::SettlingStatus>() {
+  return "settling status";
+}
+
+}  // namespace gaintune
+
 namespace gaintune::metrics {
 namespace {
 
@@ -53,15 +72,6 @@ Extrema FindExtrema(const double* y, Eigen::Index n) {
 }
 
 }  // namespace
-
-const char* ToString(SettlingStatus s) {
-  switch (s) {
-    case SettlingStatus::kSettled: return "settled";
-    case SettlingStatus::kNotSettled: return "not_settled_within_horizon";
-    case SettlingStatus::kUndefined: return "undefined";
-  }
-  return "?";
-}
 
 void StepMetricsOptions::Validate() const {
   if (!(settling_band > 0 && settling_band < 1)) {

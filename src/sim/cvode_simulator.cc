@@ -204,10 +204,8 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   std::vector<int> rootsfound(std::max(nroots, 1));
 
   // Output grid, the same as the exact engine's.
-  const long Kl = static_cast<long>(std::ceil(options.horizon_s / options.output_step_s - 1e-9));
-  traj->t.resize(Kl + 1);
-  for (long k = 0; k <= Kl; ++k) traj->t(k) = std::min(k * options.output_step_s, options.horizon_s);
-  K = static_cast<int>(Kl + 1);
+  OutputGrid(options.horizon_s, options.output_step_s, &traj->t);
+  K = static_cast<int>(traj->t.size());
   traj->xi.resize(N, K);
   traj->xi.col(0).setZero();
   grid_ready = true;

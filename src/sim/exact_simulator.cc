@@ -25,6 +25,7 @@
 
 #include "gaintune/sim/simulator.h"
 #include "gaintune/core/dense.h"
+#include "sim/grid_walk.h"
 
 namespace gaintune::sim {
 namespace {
@@ -47,6 +48,13 @@ class WallClock {
     if (++calls_ % every_ != 0) return false;
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count() > limit_;
   }
+  // Marks st as stopped at its wall-time bound at time `at`.
+  void Stopped(const char* engine, double at, double horizon, SimulationStatus* st) const {
+    st->ok = false;
+    st->work_bound_reached = true;
+    st->failed_at_s = at;
+    st->message = Message(engine, at, horizon);
+  }
   std::string Message(const char* engine, double at, double horizon) const {
     std::ostringstream os;
     os << "the " << engine << " engine stopped at its wall-time bound of " << limit_
@@ -62,6 +70,14 @@ class WallClock {
 int AugmentedSize(int N, bool sinusoid) { return AugmentedInputSize(N, sinusoid); }
 
 }  // namespace
+
+long OutputGridSize(double horizon_s, double dt) { return static_cast<long>(std::ceil(horizon_s / dt - 1e-9)) + 1; }
+
+void OutputGrid(double horizon_s, double dt, Eigen::VectorXd* t) {
+  const long K = OutputGridSize(horizon_s, dt);
+  t->resize(K);
+  for (long k = 0; k < K; ++k) (*t)(k) = std::min(k * dt, horizon_s);
+}
 
 // Input-generator states appended to xi: p, c1 (always) and a sin(theta), a cos(theta).
 int AugmentedInputSize(int num_states, bool sinusoid) { return num_states + (sinusoid ? 4 : 2); }
@@ -251,55 +267,6 @@ struct ExactSimulator::Cache {
 
 namespace {
 
-// The grid t_k = k dt, k = 0..K, with the last point at the horizon.
-void MakeGrid(double horizon, double dt, Eigen::VectorXd* t) {
-  const long K = static_cast<long>(std::ceil(horizon / dt - 1e-9));
-  t->resize(K + 1);
-  for (long k = 0; k <= K; ++k) (*t)(k) = std::min(k * dt, horizon);
-}
-
-// Full grid steps [t_j, t_j+1] from sample k that end at or before brk (to within eps), on the
-// uniform grid of MakeGrid (every step full but perhaps the last): a few comparisons instead of
-// a scan of the grid.
-int FullSteps(const Eigen::VectorXd& t, int k, double dt, double eps, double brk) {
-  const int K = static_cast<int>(t.size());
-  if (brk < t(k) + 16 * dt) {
-    // A near breakpoint (a sampled profile has one at every sample): the short scan is cheaper.
-    int L = 0;
-    while (k + L + 1 < K && std::abs(t(k + L + 1) - t(k + L) - dt) <= eps && t(k + L + 1) <= brk + eps) ++L;
-    return L;
-  }
-  int j = K - 1;  // last sample reached by full steps
-  if (j > k && std::abs(t(j) - t(j - 1) - dt) > eps) --j;
-  if (brk < INFINITY) {
-    const double jb = std::floor((brk + eps) / dt);
-    if (jb < j) j = std::max(k, static_cast<int>(jb));
-    while (j < K - 1 && t(j + 1) <= brk + eps && std::abs(t(j + 1) - t(j) - dt) <= eps) ++j;
-    while (j > k && t(j) > brk + eps) --j;
-  }
-  return std::max(0, j - k);
-}
-
-// From t to the next grid time t_next across the breakpoints between them: partial(t, h) steps
-// the state over [t, t + h] on the current piece (*piece), which advances past each breakpoint.
-template <typename Partial>
-void StepAcrossBreakpoints(const std::vector<road::SignalPiece>& pieces, int* piece, double t, double t_next,
-                           double eps, Partial&& partial) {
-  const int P = static_cast<int>(pieces.size());
-  while (true) {
-    const double brk = *piece + 1 < P ? pieces[*piece + 1].start_s : INFINITY;
-    if (brk <= t + eps) { ++*piece; continue; }
-    if (brk < t_next - eps) {
-      partial(t, brk - t);
-      t = brk;
-      ++*piece;
-      continue;
-    }
-    partial(t, t_next - t);
-    return;
-  }
-}
-
 // The piece that holds t (the last one starting at or before t), from a hint at or before it:
 // the convention of FillInput and Signal::Value.
 int PieceHolding(const std::vector<road::SignalPiece>& pieces, double t, int hint) {
@@ -330,34 +297,12 @@ void FillInput(const road::Signal& input, Trajectory* traj) {
   }
 }
 
-// w = [xi; p; c1; a sin(theta); a cos(theta)] at time t of piece p.
-void Augment(const road::SignalPiece& p, double t, bool sinusoid, const Eigen::Ref<const Eigen::VectorXd>& xi,
-             Eigen::VectorXd* w) {
-  const int N = static_cast<int>(xi.size());
-  w->resize(AugmentedSize(N, sinusoid));
-  const double tau = t - p.start_s;
-  w->head(N) = xi;
-  (*w)(N) = p.c0 + p.c1 * tau;
-  (*w)(N + 1) = p.c1;
-  if (sinusoid) {
-    const double th = p.omega * tau + p.phase;
-    (*w)(N + 2) = p.amplitude * std::sin(th);
-    (*w)(N + 3) = p.amplitude * std::cos(th);
-  }
-}
-
-// The signal of an input without pieces: zero from t = 0.
-const std::vector<road::SignalPiece>& PiecesOrZero(const road::Signal& input) {
-  static const std::vector<road::SignalPiece> zero(1);
-  return input.pieces().empty() ? zero : input.pieces();
-}
-
 }  // namespace
 
 void ExactSimulator::Cache::PartialStep(const road::SignalPiece& p, double t, double h, Eigen::VectorXd* xi) {
   const bool sinusoid = p.amplitude != 0;
   Compute(h, sinusoid, p.omega, false, &scratch);
-  Augment(p, t, sinusoid, *xi, &w);
+  walk::Augment(p, t, sinusoid, *xi, &w);
   next.noalias() = scratch.T * w;
   xi->swap(next);
 }
@@ -376,7 +321,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
   if (model.discrete) {
     // x[k+1] = A0 x + Bu sat(Cu x + du s[k]) + b0 s[k] on the plant's own sample times.
     st.engine = "discrete";
-    MakeGrid(options.horizon_s, model.sample_time_s, &traj->t);
+    OutputGrid(options.horizon_s, model.sample_time_s, &traj->t);
     FillInput(input, traj);
     const int K = traj->num_samples();
     traj->xi.resize(N, K);
@@ -385,10 +330,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
     WallClock clock(options.max_wall_time_s, 4096);
     for (int k = 0; k + 1 < K; ++k) {
       if (clock.Over()) {
-        st.ok = false;
-        st.work_bound_reached = true;
-        st.failed_at_s = traj->t(k);
-        st.message = clock.Message("discrete", traj->t(k), options.horizon_s);
+        clock.Stopped("discrete", traj->t(k), options.horizon_s, &st);
         traj->xi.rightCols(K - k - 1).setConstant(NAN);
         break;
       }
@@ -409,25 +351,16 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
   st.engine = "exact";
   model.Linear(&c.Acl, &c.bcl, nullptr, nullptr);
   c.Key();
-  MakeGrid(options.horizon_s, options.output_step_s, &traj->t);
+  OutputGrid(options.horizon_s, options.output_step_s, &traj->t);
   const int K = traj->num_samples();
   traj->xi.resize(N, K);
   traj->xi.col(0).setZero();
-  const auto& pieces = PiecesOrZero(input);
-  const int P = static_cast<int>(pieces.size());
+  const auto& pieces = walk::PiecesOrZero(input);
   const double dt = options.output_step_s;
-  const double eps = 1e-9 * dt;  // a breakpoint this close to a grid point is on it
-  int piece = input.pieces().empty() ? 0 : input.PieceAt(0);
   Eigen::VectorXd xi = Eigen::VectorXd::Zero(N);  // state at time t (between grid points)
 
-  // One partial step of length h from t (breakpoints off the grid).
-  auto partial = [&](double t, double h) {
-    c.PartialStep(pieces[piece], t, h, &xi);
-    ++st.steps;
-  };
-
-  // L full grid steps from sample k (state in traj->xi.col(k)) inside the current piece.
-  auto run = [&](int k, int L) {
+  // L full grid steps from sample k (state in traj->xi.col(k)) inside piece `piece`.
+  auto run = [&](int k, int L, int piece) {
     const road::SignalPiece& p = pieces[piece];
     const bool sinusoid = p.amplitude != 0;
     const Cache::Entry& e = c.Full(dt, sinusoid, sinusoid ? p.omega : 0.0);
@@ -439,10 +372,10 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
       const int kb = k + b * kBlock;
       Eigen::VectorXd& w = c.w;
       if (b == 0) {
-        Augment(p, traj->t(kb), sinusoid, traj->xi.col(kb), &w);
+        walk::Augment(p, traj->t(kb), sinusoid, traj->xi.col(kb), &w);
       } else {
         c.next.noalias() = SB * c.starts.col(b - 1);
-        Augment(p, traj->t(kb), sinusoid, c.next, &w);
+        walk::Augment(p, traj->t(kb), sinusoid, c.next, &w);
       }
       c.starts.col(b) = w;
     }
@@ -460,37 +393,25 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
       x.noalias() = e.S.topRows(static_cast<Eigen::Index>(rest) * N) * c.starts.col(full);
     }
     st.steps += L;
+    xi = traj->xi.col(k + L);
+    return xi.allFinite();
   };
-
-  int k = 0;
+  // One partial step of length h from t (breakpoints off the grid).
+  auto partial = [&](double t, double h, int piece) {
+    c.PartialStep(pieces[piece], t, h, &xi);
+    ++st.steps;
+  };
+  auto reached = [&](int k) {
+    traj->xi.col(k) = xi;
+    return xi.allFinite();
+  };
   WallClock clock(options.max_wall_time_s, 64);
   bool timed_out = false;
-  while (k + 1 < K) {
-    if (clock.Over()) { timed_out = true; break; }
-    const double t = traj->t(k);
-    const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
-    if (brk0 <= t + eps) { ++piece; continue; }
-    // Full grid steps [t_j, t_j+1] that end before the next breakpoint (to within eps).
-    const int L = FullSteps(traj->t, k, dt, eps, brk0);
-    if (L > 0) {
-      run(k, L);
-      k += L;
-      if (!traj->xi.col(k).allFinite()) break;
-      continue;
-    }
-    // The step k -> k+1 is partial (last step to the horizon) or crosses breakpoints.
-    xi = traj->xi.col(k);
-    const double t_next = traj->t(k + 1);
-    StepAcrossBreakpoints(pieces, &piece, t, t_next, eps, partial);
-    traj->xi.col(k + 1) = xi;
-    ++k;
-    if (!xi.allFinite()) break;
-  }
+  auto stop = [&](int) { return timed_out = clock.Over(); };
+  const int k = walk::WalkGrid(traj->t, dt, pieces, input.pieces().empty() ? 0 : input.PieceAt(0), stop, run,
+                               partial, reached);
   if (timed_out) {
-    st.ok = false;
-    st.work_bound_reached = true;
-    st.failed_at_s = traj->t(k);
-    st.message = clock.Message("exact", traj->t(k), options.horizon_s);
+    clock.Stopped("exact", traj->t(k), options.horizon_s, &st);
     traj->xi.rightCols(K - k - 1).setConstant(NAN);
   } else if (k + 1 < K || !traj->xi.col(K - 1).allFinite()) {
     // Overflow: report the first grid time whose state is not finite, NaN from there on.
@@ -533,21 +454,18 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
   }
   // The grid is kept when the trajectory already holds it (a tuner's repeated calls).
   {
-    const long Kg = static_cast<long>(std::ceil(options.horizon_s / options.output_step_s - 1e-9));
+    const long Kg = OutputGridSize(options.horizon_s, options.output_step_s) - 1;
     const bool same = traj->t.size() == Kg + 1 && traj->t(Kg) == std::min(Kg * options.output_step_s, options.horizon_s) &&
                       (Kg == 0 || traj->t(1) == std::min(options.output_step_s, options.horizon_s));
-    if (!same) MakeGrid(options.horizon_s, options.output_step_s, &traj->t);
+    if (!same) OutputGrid(options.horizon_s, options.output_step_s, &traj->t);
   }
   const int K = traj->num_samples();
   traj->rows = sel.rows;
   traj->xi.resize(0, 0);
   traj->Y.resize(ry, K);
   traj->U.resize(ru, K);
-  const auto& pieces = PiecesOrZero(input);
-  const int P = static_cast<int>(pieces.size());
+  const auto& pieces = walk::PiecesOrZero(input);
   const double dt = options.output_step_s;
-  const double eps = 1e-9 * dt;
-  int piece = input.pieces().empty() ? 0 : input.PieceAt(0);
   Eigen::VectorXd& xi = c.xcur;
   xi.setZero(N);
 
@@ -574,15 +492,15 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     }
   };
 
-  auto partial = [&](double t, double h) {
+  auto partial = [&](double t, double h, int piece) {
     c.PartialStep(pieces[piece], t, h, &xi);
     ++st.steps;
   };
 
-  // L full grid steps from sample k (state xi at t_k) inside the current piece: samples
-  // k+1..k+L from one product per output kind; xi ends at t_{k+L}.
+  // L full grid steps from sample k (state xi at t_k) inside piece `piece`: samples k+1..k+L
+  // from one product per output kind; xi ends at t_{k+L}.
   bool finite = true;
-  auto run = [&](int k, int L) {
+  auto steps = [&](int k, int L, int piece) {
     const road::SignalPiece& p = pieces[piece];
     const bool sinusoid = p.amplitude != 0;
     if (!sinusoid && L < kShortRun) {
@@ -620,7 +538,7 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
         c.next.noalias() = e.TB * c.starts.col(b - 1);
         xi.swap(c.next);
       }
-      Augment(p, traj->t(kb), sinusoid, xi, &c.w);
+      walk::Augment(p, traj->t(kb), sinusoid, xi, &c.w);
       c.starts.col(b) = c.w;
     }
     const int full = L / kRowBlock, rest = L - full * kRowBlock;
@@ -655,35 +573,29 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     st.steps += L;
   };
 
-  sample(0);
-  int k = 0;
-  WallClock clock(options.max_wall_time_s, 64);
-  while (k + 1 < K && finite) {
-    if (clock.Over()) {
-      st.ok = false;
-      st.work_bound_reached = true;
-      st.failed_at_s = traj->t(k);
-      st.message = clock.Message("exact", traj->t(k), options.horizon_s);
-      if (ry > 0) traj->Y.rightCols(K - k - 1).setConstant(NAN);
-      if (ru > 0) traj->U.rightCols(K - k - 1).setConstant(NAN);
-      return st;
-    }
-    const double t = traj->t(k);
-    const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
-    if (brk0 <= t + eps) { ++piece; continue; }
-    const int L = FullSteps(traj->t, k, dt, eps, brk0);
-    if (L > 0) {
-      run(k, L);
-      k += L;
-      // Again from xi: a run that ends on a breakpoint takes s there from the next piece.
-      if (finite) sample(k);
-      continue;
-    }
-    const double t_next = traj->t(k + 1);
-    StepAcrossBreakpoints(pieces, &piece, t, t_next, eps, partial);
-    ++k;
+  // A run that ends on a breakpoint takes s there from the next piece: sample k + L again
+  // from xi after the run.
+  auto run = [&](int k, int L, int piece) {
+    steps(k, L, piece);
+    if (finite) sample(k + L);
+    return finite;
+  };
+  auto reached = [&](int k) {
     finite = xi.allFinite();
     sample(k);
+    return finite;
+  };
+  WallClock clock(options.max_wall_time_s, 64);
+  bool timed_out = false;
+  auto stop = [&](int) { return timed_out = clock.Over(); };
+  sample(0);
+  const int k = walk::WalkGrid(traj->t, dt, pieces, input.pieces().empty() ? 0 : input.PieceAt(0), stop, run,
+                               partial, reached);
+  if (timed_out) {
+    clock.Stopped("exact", traj->t(k), options.horizon_s, &st);
+    if (ry > 0) traj->Y.rightCols(K - k - 1).setConstant(NAN);
+    if (ru > 0) traj->U.rightCols(K - k - 1).setConstant(NAN);
+    return st;
   }
   auto column_finite = [&](int j) {
     return (ry == 0 || traj->Y.col(j).allFinite()) && (ru == 0 || traj->U.col(j).allFinite());

@@ -44,14 +44,14 @@ const char* ResultText(nlopt::result r) {
 // The state shared by the objective and constraint callbacks. NLopt calls them with the same x
 // one after the other; the candidate is evaluated once and cached.
 struct Run {
-  Objective* objective;
+  Objective* objective = nullptr;
   long simulations_at_start = 0;  // the objective may be shared by several tuners
-  const TuneSpec* spec;
+  const TuneSpec* spec = nullptr;
   Eigen::MatrixXd K0;
   std::vector<int> free_index;
-  TuneResult* result;
-  const ProgressFn* progress;
-  const std::atomic<bool>* stop;
+  TuneResult* result = nullptr;
+  const ProgressFn* progress = nullptr;
+  const std::atomic<bool>* stop = nullptr;
   nlopt::opt* outer = nullptr;
   std::vector<double> last_x;
   CandidateValue last;
@@ -281,7 +281,15 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
                     "' (valid: " + ValidNames<Algorithm>() + ")";
     return result;
   }
-  Run run{&objective, objective.simulations(), &spec, K0, FreeGainEntries(K0), &result, &progress, stop};
+  Run run;
+  run.objective = &objective;
+  run.simulations_at_start = objective.simulations();
+  run.spec = &spec;
+  run.K0 = K0;
+  run.free_index = FreeGainEntries(K0);
+  run.result = &result;
+  run.progress = &progress;
+  run.stop = stop;
   const long simulations_at_start = run.simulations_at_start;
   run.start = std::chrono::steady_clock::now();
   const unsigned n = static_cast<unsigned>(run.free_index.size());

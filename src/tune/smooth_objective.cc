@@ -14,6 +14,7 @@
 #include "gaintune/sim/closed_loop.h"
 #include "gaintune/sim/simulator.h"
 #include "gaintune/tune/tuner.h"
+#include "sim/grid_walk.h"
 
 namespace gaintune::tune {
 namespace {
@@ -92,10 +93,8 @@ bool Propagate(const sim::LoopModel& L, const std::vector<Eigen::MatrixXd>& dAcl
   const int N = static_cast<int>(Acl.rows());
   const int P = gradients ? static_cast<int>(dAcl.size()) : 0;
   const double dt = o.output_step_s;
-  const long Kn = static_cast<long>(std::ceil(o.horizon_s / dt - 1e-9));  // as the engines' grid
-  const int K = static_cast<int>(Kn + 1);
-  S->t.resize(K);
-  for (int k = 0; k < K; ++k) S->t(k) = std::min(k * dt, o.horizon_s);
+  sim::OutputGrid(o.horizon_s, dt, &S->t);
+  const int K = static_cast<int>(S->t.size());
   S->s.resize(K);
   S->ds.resize(K);
   for (int k = 0; k < K; ++k) {
@@ -136,28 +135,15 @@ bool Propagate(const sim::LoopModel& L, const std::vector<Eigen::MatrixXd>& dAcl
     return cache.back();
   };
 
-  const std::vector<road::SignalPiece> zero_signal(1);
-  const auto& pieces = input.pieces().empty() ? zero_signal : input.pieces();
-  const int npieces = static_cast<int>(pieces.size());
-  const double eps = 1e-9 * dt;  // a breakpoint this close to a grid point is on it (as the engine)
-  int piece = input.pieces().empty() ? 0 : input.PieceAt(0);
+  const auto& pieces = sim::walk::PiecesOrZero(input);
   Eigen::VectorXd xi = Eigen::VectorXd::Zero(N), w, dTw;
   Eigen::MatrixXd D = Eigen::MatrixXd::Zero(N, P), Dn(N, P);
 
-  auto step = [&](double t, double h) {
+  auto step = [&](double t, double h, int piece) {
     const road::SignalPiece& p = pieces[piece];
     const bool sinusoid = p.amplitude != 0;
     const StepExponential& e = exponential(h, sinusoid, sinusoid ? p.omega : 0.0);
-    w.resize(N + (sinusoid ? 4 : 2));
-    const double tau = t - p.start_s;
-    w.head(N) = xi;
-    w(N) = p.c0 + p.c1 * tau;
-    w(N + 1) = p.c1;
-    if (sinusoid) {
-      const double th = p.omega * tau + p.phase;
-      w(N + 2) = p.amplitude * std::sin(th);
-      w(N + 3) = p.amplitude * std::cos(th);
-    }
+    sim::walk::Augment(p, t, sinusoid, xi, &w);
     if (P > 0) {
       // d xi_{k+1} = E_xi d xi_k + dE w_k (the input states of w do not depend on K).
       dTw.noalias() = e.dT * w;
@@ -166,26 +152,21 @@ bool Propagate(const sim::LoopModel& L, const std::vector<Eigen::MatrixXd>& dAcl
     }
     xi = e.T * w;
   };
-
-  for (int k = 0; k + 1 < K; ++k) {
-    double t = S->t(k);
-    const double t_next = S->t(k + 1);
-    const bool full = std::abs(t_next - t - dt) <= eps;
-    while (true) {
-      const double brk = piece + 1 < npieces ? pieces[piece + 1].start_s : INFINITY;
-      if (brk <= t + eps) { ++piece; continue; }
-      if (brk < t_next - eps) {
-        step(t, brk - t);
-        t = brk;
-        ++piece;
-        continue;
-      }
-      step(t, full && t == S->t(k) ? dt : t_next - t);
-      break;
+  auto reached = [&](int k) {
+    S->xi.col(k) = xi;
+    if (P > 0) S->dxi.col(k) = Eigen::Map<const Eigen::VectorXd>(D.data(), static_cast<Eigen::Index>(N) * P);
+    return true;
+  };
+  // The exact engine's steps (sim/grid_walk.h), here one grid step at a time.
+  auto run = [&](int k, int L, int piece) {
+    for (int j = k; j < k + L; ++j) {
+      step(S->t(j), dt, piece);
+      reached(j + 1);
     }
-    S->xi.col(k + 1) = xi;
-    if (P > 0) S->dxi.col(k + 1) = Eigen::Map<const Eigen::VectorXd>(D.data(), static_cast<Eigen::Index>(N) * P);
-  }
+    return true;
+  };
+  sim::walk::WalkGrid(S->t, dt, pieces, input.pieces().empty() ? 0 : input.PieceAt(0), [](int) { return false; },
+                      run, step, reached);
   return S->xi.allFinite() && S->dxi.allFinite();
 }
 

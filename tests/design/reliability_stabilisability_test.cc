@@ -1,8 +1,8 @@
-// Issue 18 item 9: the stabilisability test (design::CheckStabilisability, shared by the loader and
+// Issue 18 item 9: the stabilisability test (linalg::CheckStabilisability, shared by the loader and
 // the LQR designs) is invariant under state scaling and says "inconclusive" instead of refusing
 // when it cannot decide. Before the fix a quarter car with tyre stiffness 1e10 N/m or a sprung mass
 // of 0.01 kg, and a 2-state plant with A21 = 1e-20, were "not stabilisable (PBH)".
-#include "gaintune/design/linalg.h"
+#include "gaintune/core/linalg.h"
 #include "gaintune/design/lqr.h"
 #include "gaintune/plant/quarter_car.h"
 
@@ -54,9 +54,9 @@ class ScaledQuarterCar : public ::testing::TestWithParam<QuarterCarCase> {};
 TEST_P(ScaledQuarterCar, IsStabilisableAndLqrDesigns) {
   MatrixXd A, B;
   QuarterCarWithIntegral(GetParam().sprung_kg, GetParam().tyre_N_per_m, &A, &B);
-  const StabilisabilityVerdict v = CheckStabilisability(A, B, /*discrete=*/false);
-  EXPECT_EQ(v.kind, StabilisabilityVerdict::kStabilisable) << v.message;
-  EXPECT_TRUE(UnstabilisableModes(A, B, false).empty());
+  const linalg::StabilisabilityVerdict v = linalg::CheckStabilisability(A, B, /*discrete=*/false);
+  EXPECT_EQ(v.kind, linalg::StabilisabilityVerdict::kStabilisable) << v.message;
+  EXPECT_TRUE(linalg::UnstabilisableModes(A, B, false).empty());
   LqrResult r;
   ASSERT_NO_THROW(r = BrysonLqr(A, B));
   EXPECT_TRUE(r.warnings.empty());
@@ -77,12 +77,12 @@ TEST(Stabilisability, TinyCouplingA21IsControllable) {
   MatrixXd A(2, 2), B(2, 1);
   A << -1, 0, 1e-20, 1;
   B << 1, 0;
-  const StabilisabilityVerdict v = CheckStabilisability(A, B, false);
-  EXPECT_EQ(v.kind, StabilisabilityVerdict::kStabilisable) << v.message;
+  const linalg::StabilisabilityVerdict v = linalg::CheckStabilisability(A, B, false);
+  EXPECT_EQ(v.kind, linalg::StabilisabilityVerdict::kStabilisable) << v.message;
   // The other reading of "a 2-state plant with A21 = 1e-20": x1' = x2 + u, x2' = 1e-20 x1.
   MatrixXd A2(2, 2);
   A2 << 0, 1, 1e-20, 0;
-  EXPECT_EQ(CheckStabilisability(A2, B, false).kind, StabilisabilityVerdict::kStabilisable);
+  EXPECT_EQ(linalg::CheckStabilisability(A2, B, false).kind, linalg::StabilisabilityVerdict::kStabilisable);
   // LQR no longer refuses it as unstabilisable. Its Riccati equation (gain ~1e20, X ~1e40) is
   // beyond the Hamiltonian solver: a numerical failure (runtime_error), not bad input.
   try {
@@ -102,19 +102,19 @@ TEST(Stabilisability, UncontrollableUnstableModeIsRefused) {
   MatrixXd A(2, 2), B(2, 1);
   A << 1, 0, 0, -1;
   B << 0, 1;
-  const StabilisabilityVerdict v = CheckStabilisability(A, B, false);
-  EXPECT_EQ(v.kind, StabilisabilityVerdict::kNotStabilisable);
+  const linalg::StabilisabilityVerdict v = linalg::CheckStabilisability(A, B, false);
+  EXPECT_EQ(v.kind, linalg::StabilisabilityVerdict::kNotStabilisable);
   EXPECT_EQ(v.message, "mode 1+0i is uncontrollable (PBH rank 1 < 2)");
-  ASSERT_EQ(UnstabilisableModes(A, B, false).size(), 1u);
+  ASSERT_EQ(linalg::UnstabilisableModes(A, B, false).size(), 1u);
   // The same plant in badly scaled coordinates (x -> diag(1e-12, 1e12) x) and rotated: still refused.
   MatrixXd D = Eigen::Vector2d(1e-12, 1e12).asDiagonal();
-  EXPECT_EQ(CheckStabilisability(D.inverse() * A * D, D.inverse() * B, false).kind,
-            StabilisabilityVerdict::kNotStabilisable);
+  EXPECT_EQ(linalg::CheckStabilisability(D.inverse() * A * D, D.inverse() * B, false).kind,
+            linalg::StabilisabilityVerdict::kNotStabilisable);
   const double c = std::cos(0.3), s = std::sin(0.3);
   MatrixXd T(2, 2);
   T << c, -s, s, c;
-  EXPECT_EQ(CheckStabilisability(T.transpose() * A * T, T.transpose() * B, false).kind,
-            StabilisabilityVerdict::kNotStabilisable);
+  EXPECT_EQ(linalg::CheckStabilisability(T.transpose() * A * T, T.transpose() * B, false).kind,
+            linalg::StabilisabilityVerdict::kNotStabilisable);
   try {
     ContinuousLqr(A, B, MatrixXd::Identity(2, 2), MatrixXd::Identity(1, 1), MatrixXd());
     ADD_FAILURE() << "no exception";
@@ -127,16 +127,16 @@ TEST(Stabilisability, DiscreteUncontrollableRefused) {
   MatrixXd A = Eigen::Vector2d(1.5, 0.5).asDiagonal();
   MatrixXd B(2, 1);
   B << 0, 1;
-  EXPECT_EQ(CheckStabilisability(A, B, true).kind, StabilisabilityVerdict::kNotStabilisable);
-  EXPECT_EQ(CheckStabilisability(A, B, false).kind, StabilisabilityVerdict::kNotStabilisable);
+  EXPECT_EQ(linalg::CheckStabilisability(A, B, true).kind, linalg::StabilisabilityVerdict::kNotStabilisable);
+  EXPECT_EQ(linalg::CheckStabilisability(A, B, false).kind, linalg::StabilisabilityVerdict::kNotStabilisable);
   B << 1, 0;
-  EXPECT_EQ(CheckStabilisability(A, B, true).kind, StabilisabilityVerdict::kStabilisable);
+  EXPECT_EQ(linalg::CheckStabilisability(A, B, true).kind, linalg::StabilisabilityVerdict::kStabilisable);
 }
 
 TEST(Stabilisability, InvariantUnderPowerOfTwoStateScaling) {
   MatrixXd A, B;
   QuarterCarWithIntegral(700, 1e10, &A, &B);
-  const double rho = ClassifyModes(A, B, [](std::complex<double> z) { return NeedsControl(z, false); })
+  const double rho = linalg::ClassifyModes(A, B, [](std::complex<double> z) { return linalg::NeedsControl(z, false); })
                          .front()
                          .rho;
   for (int k : {-60, -20, 20, 60}) {
@@ -144,9 +144,9 @@ TEST(Stabilisability, InvariantUnderPowerOfTwoStateScaling) {
     d << std::ldexp(1.0, k), 1, std::ldexp(1.0, -k), std::ldexp(1.0, k / 2), std::ldexp(1.0, -k / 3);
     const MatrixXd As = d.cwiseInverse().asDiagonal() * A * d.asDiagonal();
     const MatrixXd Bs = d.cwiseInverse().asDiagonal() * B * 1024.0;
-    const auto modes = ClassifyModes(As, Bs, [](std::complex<double> z) { return NeedsControl(z, false); });
+    const auto modes = linalg::ClassifyModes(As, Bs, [](std::complex<double> z) { return linalg::NeedsControl(z, false); });
     ASSERT_EQ(modes.size(), 1u);
-    EXPECT_EQ(modes.front().verdict, ModeVerdict::kControllable);
+    EXPECT_EQ(modes.front().verdict, linalg::ModeVerdict::kControllable);
     EXPECT_NEAR(std::log2(modes.front().rho), std::log2(rho), 2.0) << "scaling 2^" << k;
   }
 }
@@ -161,10 +161,10 @@ TEST(Stabilisability, NearlyUncontrollableIsInconclusiveNotRefused) {
   MatrixXd T(2, 2);
   T << c, -s, s, c;
   const MatrixXd Ar = T.transpose() * A * T, Br = T.transpose() * B;
-  const StabilisabilityVerdict v = CheckStabilisability(Ar, Br, false);
-  EXPECT_EQ(v.kind, StabilisabilityVerdict::kInconclusive);
+  const linalg::StabilisabilityVerdict v = linalg::CheckStabilisability(Ar, Br, false);
+  EXPECT_EQ(v.kind, linalg::StabilisabilityVerdict::kInconclusive);
   EXPECT_THAT(v.message, HasSubstr("numerically inconclusive: mode 1+0i"));
-  EXPECT_TRUE(UnstabilisableModes(Ar, Br, false).empty());
+  EXPECT_TRUE(linalg::UnstabilisableModes(Ar, Br, false).empty());
   // The LQR design does not refuse it as unstabilisable; when it computes a gain it carries the
   // warning.
   try {
@@ -181,13 +181,13 @@ TEST(Stabilisability, ScalingIsCapped) {
   // 2^+-kMaxScalingExponent and the result is finite.
   MatrixXd A(3, 3);
   A << 1, 0, 0, 1e-300, 2, 0, 0, 1e-300, 3;
-  const Eigen::VectorXd d = ControllabilityScaling(A);
+  const Eigen::VectorXd d = linalg::ControllabilityScaling(A);
   for (Eigen::Index i = 0; i < 3; ++i) {
-    EXPECT_LE(std::abs(std::log2(d(i))), kMaxScalingExponent);
+    EXPECT_LE(std::abs(std::log2(d(i))), linalg::kMaxScalingExponent);
   }
   MatrixXd B(3, 1);
   B << 1, 0, 0;
-  const auto modes = ClassifyModes(A, B);
+  const auto modes = linalg::ClassifyModes(A, B);
   ASSERT_EQ(modes.size(), 3u);
   for (const auto& m : modes) EXPECT_TRUE(std::isfinite(m.rho));
 }

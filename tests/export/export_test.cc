@@ -258,8 +258,9 @@ TEST(Export, SampledCheckAtOneMillisecondMatchesContinuous) {
   EXPECT_NEAR(e.check.pole_sample_product, 0.2268, 1e-3);
   for (const auto& m : e.check.metrics) {
     std::printf("[ 1 ms ] %s: continuous %.6g sampled %.6g\n", m.name.c_str(), m.continuous, m.sampled);
-    if (std::isfinite(m.continuous) && m.continuous != 0)
+    if (std::isfinite(m.continuous) && m.continuous != 0) {
       EXPECT_LT(std::abs(m.sampled - m.continuous) / std::abs(m.continuous), 0.01) << m.name;
+    }
   }
 }
 

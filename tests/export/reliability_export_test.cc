@@ -123,8 +123,9 @@ TEST(ReliabilityExport, SmallCheckScenarioWarnsThatFixedPointSaturates) {
   EXPECT_THAT(w, HasSubstr("sensor suspension_deflection"));
   // The JSON twin keeps them.
   for (const auto& [name, content] : fw.files)
-    if (name == fw.prefix + ".json")
+    if (name == fw.prefix + ".json") {
       EXPECT_EQ(Json::parse(content)["fixed_point"]["range_warnings"].size(), fw.warnings.size());
+    }
   // Without fixed point nothing is scaled: no range warning.
   const exporting::FirmwareExport plain = exporting::GenerateFirmware(pr, r.c, r.tr, r.check, {});
   EXPECT_TRUE(plain.warnings.empty()) << Joined(plain.warnings);

@@ -84,7 +84,9 @@ TEST_P(BadInputFile, ExitCodeMessageAndNothingWritten) {
   EXPECT_EQ(s.code, code) << s.output;
   if (code == 0) {
     EXPECT_TRUE(fs::exists(out / "simulation.json")) << s.output;
-    if (e.contains("simulate_message")) EXPECT_THAT(s.output, HasSubstr(e["simulate_message"].get<std::string>()));
+    if (e.contains("simulate_message")) {
+      EXPECT_THAT(s.output, HasSubstr(e["simulate_message"].get<std::string>()));
+    }
   } else {
     for (const auto& sub : Substrings(e.at("message"))) EXPECT_THAT(s.output, HasSubstr(sub));
     EXPECT_FALSE(fs::exists(out)) << "a rejected problem wrote " << out;

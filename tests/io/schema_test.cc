@@ -257,8 +257,12 @@ TEST(Schema, CorpusVerdictsAgreeWithPythonJsonschemaAndTheLoader) {
     ASSERT_TRUE(python.count(rel)) << rel << " is not in tests/data/check_schema.txt: rerun check_schema.py";
     EXPECT_EQ(valid, python.at(rel)) << rel << ": this validator and python3-jsonschema disagree";
     // The schema is never stricter than the loader: what it rejects, the loader rejects.
-    if (!valid) EXPECT_EQ(e.at("exit_code"), 2) << rel << " is schema-invalid but accepted";
-    if (e.at("exit_code") == 0) EXPECT_TRUE(valid) << rel << " is accepted but schema-invalid";
+    if (!valid) {
+      EXPECT_EQ(e.at("exit_code"), 2) << rel << " is schema-invalid but accepted";
+    }
+    if (e.at("exit_code") == 0) {
+      EXPECT_TRUE(valid) << rel << " is accepted but schema-invalid";
+    }
     ++checked;
   }
   EXPECT_EQ(checked, static_cast<int>(expected.size()));

@@ -57,13 +57,17 @@ void ExpectWellFormed(const Recorder& rec, const JobResult& r) {
   EXPECT_EQ(static_cast<long>(rec.events.size()), r.events);
   for (size_t i = 0; i < rec.events.size(); ++i) {
     EXPECT_EQ(rec.events[i].sequence, static_cast<long>(i) + 1);  // 1, 2, ... without gaps
-    if (i) EXPECT_GE(rec.events[i].time_s, rec.events[i - 1].time_s);
+    if (i) {
+      EXPECT_GE(rec.events[i].time_s, rec.events[i - 1].time_s);
+    }
   }
   // The rate limit: tuner progress events at least kMinProgressInterval_s apart.
   double last = -1;
   for (const auto& e : rec.events)
     if (e.kind == EventKind::kTunerProgress) {
-      if (last >= 0) EXPECT_GE(e.time_s - last, kMinProgressInterval_s - 1e-9);
+      if (last >= 0) {
+        EXPECT_GE(e.time_s - last, kMinProgressInterval_s - 1e-9);
+      }
       last = e.time_s;
     }
 }
@@ -324,7 +328,9 @@ TEST(Tuners, EveryTunerHonoursTheWallTimeLimit) {
     EXPECT_LT(r.evaluations, 10000000) << alg;
     // COBYLA and Ipopt may stop earlier for reasons of their own (roundoff, convergence).
     const std::string a = alg;
-    if (a == "GT_NELDERMEAD" || a == "GN_ISRES") EXPECT_THAT(r.status, HasSubstr("max_wall_time_s reached")) << alg;
+    if (a == "GT_NELDERMEAD" || a == "GN_ISRES") {
+      EXPECT_THAT(r.status, HasSubstr("max_wall_time_s reached")) << alg;
+    }
   }
 }
 

@@ -31,7 +31,7 @@ TEST(SettlingTime, NotSettledWhenTheLastSampleIsOutside) {
   const auto s = SettlingTime(t, e, 0.1);
   EXPECT_EQ(s.status, SettlingStatus::kNotSettled);
   EXPECT_FALSE(s.time().has_value());
-  EXPECT_STREQ(ToString(s.status), "not_settled_within_horizon");
+  EXPECT_EQ(gaintune::ToString(s.status), "not_settled_within_horizon");
 }
 
 TEST(OutputMetrics, DisturbanceResponseDefinitions) {

@@ -1,11 +1,11 @@
-// The PBH rule the loader and the LQR designs share (design::ClassifyModes, CheckStabilisability;
+// The PBH rule the loader and the LQR designs share (linalg::ClassifyModes, CheckStabilisability;
 // the loader's earlier copy with its own balancing and tolerance is gone) on closed forms.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 
-#include "gaintune/design/linalg.h"
+#include "gaintune/core/linalg.h"
 
 namespace gaintune::design {
 namespace {
@@ -15,25 +15,25 @@ TEST(Pbh, FindsEveryUncontrollableModeAndOnlyThoseInTheRegionAsked) {
   Eigen::MatrixXd A = Eigen::Vector3d(-1, 2, 3).asDiagonal();
   Eigen::MatrixXd B(3, 1);
   B << 0, 1, 0;
-  std::vector<ModeTest> all = ClassifyModes(A, B);
+  std::vector<linalg::ModeTest> all = linalg::ClassifyModes(A, B);
   ASSERT_EQ(all.size(), 3u);
   std::sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.eigenvalue.real() < b.eigenvalue.real(); });
-  EXPECT_EQ(all[0].verdict, ModeVerdict::kUncontrollable);
-  EXPECT_EQ(all[1].verdict, ModeVerdict::kControllable);
-  EXPECT_EQ(all[2].verdict, ModeVerdict::kUncontrollable);
+  EXPECT_EQ(all[0].verdict, linalg::ModeVerdict::kUncontrollable);
+  EXPECT_EQ(all[1].verdict, linalg::ModeVerdict::kControllable);
+  EXPECT_EQ(all[2].verdict, linalg::ModeVerdict::kUncontrollable);
   EXPECT_NEAR(all[0].eigenvalue.real(), -1, 1e-12);
   EXPECT_NEAR(all[2].eigenvalue.real(), 3, 1e-12);
   EXPECT_EQ(all[0].rho, 0.0);  // an exact zero row of [A + I, B]
   EXPECT_EQ(all[0].rank, 2);
   // Stabilisability looks at the unstable ones only: the stable uncontrollable -1 is fine.
-  const auto unstable = UnstabilisableModes(A, B, /*discrete=*/false);
+  const auto unstable = linalg::UnstabilisableModes(A, B, /*discrete=*/false);
   ASSERT_EQ(unstable.size(), 1u);
   EXPECT_NEAR(unstable[0].real(), 3, 1e-12);
-  const StabilisabilityVerdict v = CheckStabilisability(A, B, false);
-  EXPECT_EQ(v.kind, StabilisabilityVerdict::kNotStabilisable);
+  const linalg::StabilisabilityVerdict v = linalg::CheckStabilisability(A, B, false);
+  EXPECT_EQ(v.kind, linalg::StabilisabilityVerdict::kNotStabilisable);
   EXPECT_NE(v.message.find("mode 3"), std::string::npos) << v.message;
   // Discrete time: |z| >= 1 needs control, so -1 (on the unit circle) and 3 are both refused.
-  EXPECT_EQ(UnstabilisableModes(A, B, /*discrete=*/true).size(), 2u);
+  EXPECT_EQ(linalg::UnstabilisableModes(A, B, /*discrete=*/true).size(), 2u);
 }
 
 TEST(Pbh, LargeStableChainHasNoUnstableUncontrollableMode) {
@@ -51,8 +51,8 @@ TEST(Pbh, LargeStableChainHasNoUnstableUncontrollableMode) {
   }
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(2 * n, 1);
   B(1, 0) = 1 / m;
-  EXPECT_TRUE(UnstabilisableModes(A, B, false).empty());
-  EXPECT_EQ(CheckStabilisability(A, B, false).kind, StabilisabilityVerdict::kStabilisable);
+  EXPECT_TRUE(linalg::UnstabilisableModes(A, B, false).empty());
+  EXPECT_EQ(linalg::CheckStabilisability(A, B, false).kind, linalg::StabilisabilityVerdict::kStabilisable);
 }
 
 }  // namespace

@@ -101,7 +101,7 @@ class ServerProcess {
     int fds[2];
     if (pipe(fds) != 0) throw std::runtime_error("pipe");
     std::vector<std::string> args = wrapper;
-    for (const std::string a : {std::string(GAINTUNE_CLI), std::string("serve"), std::string("--listen"),
+    for (const std::string& a : {std::string(GAINTUNE_CLI), std::string("serve"), std::string("--listen"),
                                 std::string("127.0.0.1:0"), std::string("--data"), data_dir, std::string("--quiet")})
       args.push_back(a);
     args.insert(args.end(), extra.begin(), extra.end());

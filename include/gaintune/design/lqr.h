@@ -38,7 +38,7 @@ struct LqrOptions {
   int max_refinement_steps = 20;
   // Detectability PBH test: a singular value of [A' - lambda I, C'] (C' columns scaled to ||A||)
   // counts towards the rank when above rank_tolerance times the largest one. Range (0, 1).
-  // Stabilisability has no option: it is design::CheckStabilisability, the rule the problem
+  // Stabilisability has no option: it is linalg::CheckStabilisability, the rule the problem
   // loader uses, so that the two cannot disagree (its inconclusive verdict is a warning).
   double rank_tolerance = 1e-10;
   // A mode counts as not asymptotically stable (needs to be observable) when
@@ -87,7 +87,7 @@ struct LqrResult {
   double condition_estimate = 0.0;
   int refinement_steps = 0;  // accepted Newton-Kleinman / Hewer steps
   // Non-fatal diagnostics, e.g. a numerically inconclusive stabilisability test
-  // (design::CheckStabilisability): the design is computed, the caller should pass them on.
+  // (linalg::CheckStabilisability): the design is computed, the caller should pass them on.
   std::vector<std::string> warnings;
   std::string method;        // e.g. "balanced Hamiltonian ordered Schur + 2 Newton-Kleinman steps"
 };

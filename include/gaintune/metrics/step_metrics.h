@@ -10,6 +10,8 @@
 #include <optional>
 #include <string>
 
+#include "gaintune/core/vocabulary.h"
+
 #include <Eigen/Dense>
 
 namespace gaintune::metrics {
@@ -31,7 +33,8 @@ struct StepMetricsOptions {
 };
 
 enum class SettlingStatus { kSettled, kNotSettled, kUndefined };
-const char* ToString(SettlingStatus s);  // "settled", "not_settled_within_horizon", "undefined"
+// Its names ("settled", "not_settled_within_horizon", "undefined") are a vocabulary table
+// (gaintune::ToString, core/vocabulary.h).
 
 struct Settling {
   SettlingStatus status = SettlingStatus::kUndefined;

@@ -95,6 +95,12 @@ long CvodeStepBound(const road::Signal& input, const SimulationOptions& options)
 // takes about 1.45e6 steps at rtol 1e-10. Returns steps (may be inf).
 double CvodeStepEstimate(const LoopModel& model, const road::Signal& input, const SimulationOptions& options);
 
+// The output grid of every engine: t_k = min(k dt, horizon), k = 0..K-1 with
+// K = OutputGridSize(horizon, dt) = ceil(horizon / dt - 1e-9) + 1 (a horizon within 1e-9 steps
+// of a grid point ends there; otherwise the last step is short and ends at the horizon).
+long OutputGridSize(double horizon_s, double dt);
+void OutputGrid(double horizon_s, double dt, Eigen::VectorXd* t);
+
 // Fills Y and U from xi, s and ds; shared by every engine so all produce the same rows
 // (selection: only the selected rows, and U when asked or the loop saturates).
 void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection* selection = nullptr);

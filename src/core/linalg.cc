@@ -1,4 +1,4 @@
-#include "gaintune/design/linalg.h"
+#include "gaintune/core/linalg.h"
 #include "gaintune/core/dense.h"
 
 #include <algorithm>
@@ -7,7 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
-namespace gaintune::design {
+namespace gaintune::linalg {
 namespace {
 
 using cd = std::complex<double>;
@@ -486,4 +486,4 @@ std::string FormatComplex(std::complex<double> z) {
   return os.str();
 }
 
-}  // namespace gaintune::design
+}  // namespace gaintune::linalg

@@ -1,4 +1,5 @@
-// Dense linear-algebra kernels shared by the closed-form designs (LQR, pole placement):
+// Dense linear-algebra kernels shared by the closed-form designs (LQR, pole placement), the
+// stationary metrics and the problem loader:
 // diagonal balancing, ordered complex Schur form, Sylvester / Lyapunov / Stein solvers,
 // a 1-norm estimator for their inverses, and PBH controllability tests.
 //
@@ -13,7 +14,7 @@
 
 #include <Eigen/Dense>
 
-namespace gaintune::design {
+namespace gaintune::linalg {
 
 // Diagonal scaling d (powers of two, so scaling is exact) that balances the Hamiltonian-type
 // triple (A, G, Q) under the congruence  A -> D^-1 A D,  G -> D^-1 G D^-1,  Q -> D Q D,
@@ -136,4 +137,4 @@ int NumericalRank(const Eigen::MatrixXd& M, double tolerance);
 // "0.5+0i", "-0.44-8.95i": the format of eigenvalues in error messages (6 significant digits).
 std::string FormatComplex(std::complex<double> z);
 
-}  // namespace gaintune::design
+}  // namespace gaintune::linalg
