@@ -182,48 +182,48 @@ OJson RequirementsJson(const RequirementsReport& r) {
   return o;
 }
 
-OJson TuningJson(const TuningReport& t) {
+OJson TuningJson(const TuningReport& rep) {
+  const tune::TuneResult& t = rep.result;
   OJson o;
   o["algorithm"] = t.algorithm;
-  o["start"] = t.start;
+  o["start"] = rep.start;
   o["status"] = t.status;
   o["ok"] = t.ok;
   o["interrupted"] = t.interrupted;
   o["evaluations"] = t.evaluations;
-  o["max_evaluations"] = t.max_evaluations;
+  o["max_evaluations"] = rep.max_evaluations;
   o["simulations"] = t.simulations;
   o["wall_time_s"] = Num(t.wall_time_s);
   o["starts"] = t.starts;
-  o["seed"] = t.seed;
-  o["engines"] = t.engines;
+  o["seed"] = rep.seed;
+  o["engines"] = t.engines_used;
   // History: best objective after each evaluation, thinned to where it changes.
   OJson h = OJson::array();
-  for (size_t i = 0; i < t.history_evaluations.size(); ++i) {
-    const bool changed = i == 0 || t.history_best_objective[i] != t.history_best_objective[i - 1] ||
-                         t.history_feasible[i] != t.history_feasible[i - 1] || i + 1 == t.history_evaluations.size();
+  for (size_t i = 0; i < t.history.size(); ++i) {
+    const auto& p = t.history[i];
+    const bool changed = i == 0 || p.best_objective != t.history[i - 1].best_objective ||
+                         p.feasible != t.history[i - 1].feasible || i + 1 == t.history.size();
     if (changed)
-      h.push_back({{"evaluation", t.history_evaluations[i]},
-                   {"best_objective", Num(t.history_best_objective[i])},
-                   {"feasible", static_cast<bool>(t.history_feasible[i])}});
+      h.push_back({{"evaluation", p.evaluation}, {"best_objective", Num(p.best_objective)}, {"feasible", p.feasible}});
   }
   o["history"] = h;
   // Enough to continue the run (gaintune tune --resume): the best point's scaled variables
   // x = ln(K / K0) over the free entries of the start gain, the evaluations and wall time used.
-  if (!t.checkpoint_x.empty()) {
+  if (!t.best_x.empty()) {
     OJson x = OJson::array();
-    for (double v : t.checkpoint_x) x.push_back(Num(v));
+    for (double v : t.best_x) x.push_back(Num(v));
     o["checkpoint"] = {{"x", x},
                        {"evaluations", t.evaluations},
                        {"wall_time_s", Num(t.wall_time_s)},
-                       {"start_index", t.checkpoint_start_index},
-                       {"seed", t.seed},
-                       {"objective", Num(t.best_objective)},
+                       {"start_index", t.start_index},
+                       {"seed", rep.seed},
+                       {"objective", Num(t.value.objective)},
                        {"feasible", t.feasible},
                        {"finished", !t.interrupted}};
   }
-  if (t.resumed_from_evaluations)
-    o["resumed_from"] = {{"evaluations", *t.resumed_from_evaluations},
-                         {"objective", Num(t.resumed_from_objective.value_or(NAN))}};
+  if (t.resumed_from)
+    o["resumed_from"] = {{"evaluations", t.resumed_from->evaluations},
+                         {"objective", Num(t.resumed_from->best_objective)}};
   return o;
 }
 

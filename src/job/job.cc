@@ -186,31 +186,10 @@ RequirementsReport Report(const tune::Objective& obj, const tune::CandidateValue
 
 TuningReport TuningReportOf(const tune::TuneResult& r, const TuneSpec& t) {
   TuningReport rep;
-  rep.algorithm = r.algorithm;
-  rep.status = r.status;
+  rep.result = r;
   rep.start = t.start;
-  rep.ok = r.ok;
-  rep.interrupted = r.interrupted;
-  rep.evaluations = r.evaluations;
-  rep.simulations = r.simulations;
-  rep.wall_time_s = r.wall_time_s;
-  rep.starts = r.starts;
   rep.seed = t.seed;
   rep.max_evaluations = t.max_evaluations;
-  rep.engines = r.engines_used;
-  for (const auto& h : r.history) {
-    rep.history_evaluations.push_back(h.evaluation);
-    rep.history_best_objective.push_back(h.best_objective);
-    rep.history_feasible.push_back(h.feasible);
-  }
-  rep.checkpoint_x = r.best_x;
-  rep.checkpoint_start_index = r.start_index;
-  rep.best_objective = r.value.objective;
-  rep.feasible = r.feasible;
-  if (r.resumed_from) {
-    rep.resumed_from_evaluations = r.resumed_from->evaluations;
-    rep.resumed_from_objective = r.resumed_from->best_objective;
-  }
   return rep;
 }
 
@@ -225,13 +204,15 @@ std::string RequirementsTable(const std::vector<DesignResult>& designs) {
       if (!r.constraint_holds[i])
         os << "\n    violated: " << r.constraint_labels[i] << " = " << r.constraint_values[i]
            << (r.constraint_at_least[i] ? " < " : " > ") << r.constraint_bounds[i];
-    if (d.tuning)
-      os << "\n    " << d.tuning->algorithm << " from " << d.tuning->start << ": " << d.tuning->status << ", "
-         << d.tuning->evaluations << " evaluations, " << d.tuning->simulations << " simulations, "
-         << std::setprecision(3) << d.tuning->wall_time_s << " s"
-         << (d.tuning->resumed_from_evaluations
-                 ? " (resumed from a checkpoint at " + std::to_string(*d.tuning->resumed_from_evaluations) + " evaluations)"
+    if (d.tuning) {
+      const tune::TuneResult& t = d.tuning->result;
+      os << "\n    " << t.algorithm << " from " << d.tuning->start << ": " << t.status << ", "
+         << t.evaluations << " evaluations, " << t.simulations << " simulations, "
+         << std::setprecision(3) << t.wall_time_s << " s"
+         << (t.resumed_from
+                 ? " (resumed from a checkpoint at " + std::to_string(t.resumed_from->evaluations) + " evaluations)"
                  : std::string());
+    }
     os << "\n";
   }
   return os.str();
@@ -408,16 +389,17 @@ void RunTune(Context& c, TunePlan& plan) {
   panel.ylabel = "best objective";
   panel.log_y = true;
   for (const auto& r : c.result.designs) {
-    if (!r.tuning || r.tuning->history_evaluations.empty()) continue;
+    if (!r.tuning || r.tuning->result.history.empty()) continue;
+    const auto& history = r.tuning->result.history;
     io::Curve curve;
-    curve.label = r.name + " (" + r.tuning->algorithm + ")";
-    const size_t n = r.tuning->history_evaluations.size();
+    curve.label = r.name + " (" + r.tuning->result.algorithm + ")";
+    const size_t n = history.size();
     curve.x.resize(static_cast<Eigen::Index>(n));
     curve.y.resize(static_cast<Eigen::Index>(n));
     for (size_t i = 0; i < n; ++i) {
-      curve.x(i) = static_cast<double>(r.tuning->history_evaluations[i]);
-      const double f = r.tuning->history_best_objective[i];
-      curve.y(i) = r.tuning->history_feasible[i] && f > 0 ? f : NAN;
+      curve.x(i) = static_cast<double>(history[i].evaluation);
+      const double f = history[i].best_objective;
+      curve.y(i) = history[i].feasible && f > 0 ? f : NAN;
     }
     panel.curves.push_back(std::move(curve));
   }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -13,6 +14,7 @@
 #include "gaintune/metrics/step_metrics.h"
 #include "gaintune/sim/closed_loop.h"
 #include "gaintune/sim/simulator.h"
+#include "gaintune/tune/result.h"
 
 namespace gaintune {
 
@@ -66,28 +68,12 @@ struct RequirementsReport {
   std::vector<bool> constraint_holds;
 };
 
-// How a tuner found its gain.
+// How a tuner found its gain: the tuner's own result and what it was asked.
 struct TuningReport {
-  std::string algorithm, status, start;
-  bool ok = true, interrupted = false;
-  long evaluations = 0, simulations = 0;
-  double wall_time_s = 0;
-  int starts = 1;
+  tune::TuneResult result;
+  std::string start;              // the design it started from
   std::uint64_t seed = 0;
   long max_evaluations = 0;
-  std::vector<long> history_evaluations;
-  std::vector<double> history_best_objective;
-  std::vector<bool> history_feasible;
-  std::vector<std::string> engines;
-  // Where the run stood at its end, for a resume (tune::TunerCheckpoint): the best point's scaled
-  // variables and the start it was on. The best objective and feasibility are those above.
-  std::vector<double> checkpoint_x;
-  int checkpoint_start_index = 0;
-  // Set when the run continued a checkpoint: its evaluations and best objective then.
-  std::optional<long> resumed_from_evaluations;
-  std::optional<double> resumed_from_objective;
-  double best_objective = NAN;
-  bool feasible = false;
 };
 
 struct DesignResult {

@@ -15,24 +15,9 @@
 
 #include "gaintune/core/evaluation.h"
 #include "gaintune/core/problem.h"
+#include "gaintune/tune/result.h"
 
 namespace gaintune::tune {
-
-struct CandidateValue {
-  double objective = 0;                     // penalised, always finite
-  std::vector<double> term_values;          // each objective metric (raw, NaN if undefined)
-  std::vector<double> constraint_values;    // each constrained metric (raw, NaN if undefined)
-  std::vector<double> constraint_bounds;    // resolved bounds
-  std::vector<double> violations;           // (value - bound) / scale (min: (bound - value) / scale), <= 0 holds; penalised if undefined
-  bool stable = false;
-  bool simulation_failed = false;
-  std::string failure;                      // why, when a simulation failed
-  double spectral_abscissa = 0;
-  bool feasible = false;                    // stable, simulated, every violation <= tolerance
-  std::string engines;                      // engines that ran, e.g. "exact" or "exact+cvode"
-  int simulations = 0;
-  double max_violation() const;
-};
 
 // Objective terms and constraints are feasible within this relative violation.
 inline constexpr double kConstraintTolerance = 1e-6;
