@@ -129,6 +129,12 @@ FixedPointDesign DesignFixedPoint(const DiscreteController& c, const SampledTraj
   }
 
   // Physical coefficients per stage and their raw forms b_ij = c_ij S_in_j / S_out_i (* 2^F for DQ).
+  auto Raw = [](const Eigen::MatrixXd& coef, const Eigen::VectorXd& s_in, const Eigen::VectorXd& s_out, double gain) {
+    Eigen::MatrixXd b(coef.rows(), coef.cols());
+    for (Eigen::Index r = 0; r < coef.rows(); ++r)
+      for (Eigen::Index j = 0; j < coef.cols(); ++j) b(r, j) = coef(r, j) * s_in(j) / s_out(r) * gain;
+    return b;
+  };
   const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(n, n);
   FixedPointStage xh, uu, dq, xp;
   Eigen::VectorXd eps_x = Eigen::VectorXd::Zero(n), eps_p = Eigen::VectorXd::Zero(n);
@@ -137,10 +143,7 @@ FixedPointDesign DesignFixedPoint(const DiscreteController& c, const SampledTraj
     cph << I - c.Lc * c.Cm, c.Lc;
     Eigen::VectorXd sin(n + nm);
     sin << d.x_scale, d.meas_scale;
-    Eigen::MatrixXd b = cph;
-    for (int r = 0; r < n; ++r)
-      for (int j = 0; j < n + nm; ++j) b(r, j) = cph(r, j) * sin(j) / d.x_scale(r);
-    xh = MakeStage("XH", b, F, F);
+    xh = MakeStage("XH", Raw(cph, sin, d.x_scale, 1.0), F, F);
     for (int r = 0; r < n; ++r) eps_x(r) = xh.row_error[r] * d.x_scale(r) / two_F;
     d.stages.push_back(xh);
   }
@@ -149,10 +152,7 @@ FixedPointDesign DesignFixedPoint(const DiscreteController& c, const SampledTraj
     cph << -c.Kx, -c.Kq;
     Eigen::VectorXd sin(n + ni);
     sin << d.x_scale, d.q_scale;
-    Eigen::MatrixXd b = cph;
-    for (int r = 0; r < nu; ++r)
-      for (int j = 0; j < n + ni; ++j) b(r, j) = cph(r, j) * sin(j) / d.u_scale(r);
-    uu = MakeStage("U", b, F, F);
+    uu = MakeStage("U", Raw(cph, sin, d.u_scale, 1.0), F, F);
     d.stages.push_back(uu);
   }
   Eigen::VectorXd eps_v(nu);
@@ -167,10 +167,7 @@ FixedPointDesign DesignFixedPoint(const DiscreteController& c, const SampledTraj
     cph << c.sample_time_s * c.Cqm, c.sample_time_s * c.Cqx;
     Eigen::VectorXd sin(nm + n);
     sin << d.meas_scale, d.x_scale;
-    Eigen::MatrixXd b = cph;
-    for (int r = 0; r < ni; ++r)
-      for (int j = 0; j < nm + n; ++j) b(r, j) = cph(r, j) * sin(j) / d.q_scale(r) * two_F;
-    dq = MakeStage("DQ", b, F, 2 * F);
+    dq = MakeStage("DQ", Raw(cph, sin, d.q_scale, two_F), F, 2 * F);
     for (int r = 0; r < ni; ++r) eps_i(r) = dq.row_error[r] * d.q_scale(r) / (two_F * two_F);
     // Without integral states the stage has no rows: it is left out (C has no zero-length arrays).
     if (ni > 0) d.stages.push_back(dq);
@@ -180,10 +177,7 @@ FixedPointDesign DesignFixedPoint(const DiscreteController& c, const SampledTraj
     cph << c.Ad, c.Bd;
     Eigen::VectorXd sin(n + nu);
     sin << d.x_scale, d.u_scale;
-    Eigen::MatrixXd b = cph;
-    for (int r = 0; r < n; ++r)
-      for (int j = 0; j < n + nu; ++j) b(r, j) = cph(r, j) * sin(j) / d.x_scale(r);
-    xp = MakeStage("XP", b, F, F);
+    xp = MakeStage("XP", Raw(cph, sin, d.x_scale, 1.0), F, F);
     for (int r = 0; r < n; ++r) eps_p(r) = xp.row_error[r] * d.x_scale(r) / two_F;
     d.stages.push_back(xp);
   }
