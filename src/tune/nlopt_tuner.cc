@@ -59,7 +59,8 @@ struct Run {
   double best_key = INFINITY;  // feasible objective, or kUnstablePenalty*10 + violation
   std::chrono::steady_clock::time_point start;
   double wall_time_before = 0;  // a resumed run: the checkpoint's wall time
-  bool time_up = false;         // max_wall_time_s reached (checked at every evaluation)
+  bool time_up = false;         // the wall-time limit reached (checked at every evaluation)
+  double wall_limit_s = INFINITY;  // max_wall_time_s, or its share of one start (StartWallTime)
   int start_index = 0;
 
   bool Stopped() const { return time_up || (stop && stop->load()); }
@@ -89,7 +90,7 @@ struct Run {
           std::find(r.engines_used.begin(), r.engines_used.end(), e) == r.engines_used.end())
         r.engines_used.push_back(e);
     r.wall_time_s = wall_time_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (r.wall_time_s >= spec->max_wall_time_s) time_up = true;
+    if (r.wall_time_s >= wall_limit_s) time_up = true;
     if (*progress) (*progress)(r);
     if (stop && stop->load()) r.interrupted = true;
     if (Stopped() && outer) outer->force_stop();
@@ -232,6 +233,28 @@ TunerCheckpoint TuneResult::Checkpoint(std::uint64_t seed, bool ended) const {
 
 namespace {
 
+// A multi-start run resumed at start s: the starts before s are represented by the checkpoint's
+// best point, evaluated once, with the checkpoint's evaluations and wall time.
+TuneResult CheckpointPart(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
+                          const TunerCheckpoint& ck) {
+  TuneResult r;
+  r.algorithm = ck.algorithm.empty() ? spec.algorithm : ck.algorithm;
+  const long simulations_before = objective.simulations();
+  r.K = GainFromScaled(K0, FreeGainEntries(K0), ck.x.data());
+  r.value = objective.Evaluate(r.K);
+  r.feasible = r.value.feasible;
+  r.status = ck.status;
+  r.evaluations = ck.evaluations;
+  r.simulations = ck.simulations + (objective.simulations() - simulations_before);
+  r.wall_time_s = ck.wall_time_s;
+  r.starts = spec.starts;
+  r.start_index = ck.start_index;
+  r.best_x = ck.x;
+  r.engines_used = ck.engines_used;
+  r.history.push_back({r.evaluations, r.value.objective, r.feasible});
+  return r;
+}
+
 // A resume of a run that had already ended: its best point evaluated once, reported with the
 // checkpoint's stop reason, counts and wall time; nothing is optimised.
 TuneResult ResultOfFinishedRun(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
@@ -248,52 +271,37 @@ TuneResult ResultOfFinishedRun(Objective& objective, const TuneSpec& spec, const
                ", seed " + std::to_string(spec.seed) + ")";
     return r;
   }
-  const long simulations_before = objective.simulations();
-  r.K = GainFromScaled(K0, free_index, ck.x.data());
-  r.value = objective.Evaluate(r.K);
-  r.feasible = r.value.feasible;
-  r.status = ck.status;
+  r = CheckpointPart(objective, spec, K0, ck);
+  r.resumed_from = ck;
   r.ok = ck.status.rfind("failed", 0) != 0;
-  r.evaluations = ck.evaluations;
-  r.simulations = ck.simulations + (objective.simulations() - simulations_before);
-  r.wall_time_s = ck.wall_time_s;
-  r.starts = spec.starts;
-  r.start_index = ck.start_index;
-  r.best_x = ck.x;
-  r.engines_used = ck.engines_used;
-  r.history.push_back({r.evaluations, r.value.objective, r.feasible});
   return r;
 }
 
 }  // namespace
 
-TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
-                    const ProgressFn& progress, const std::atomic<bool>* stop, const TunerCheckpoint* resume) {
-  if (resume && resume->finished) return ResultOfFinishedRun(objective, spec, K0, *resume);
-  const std::optional<Algorithm> algorithm = TryParse<Algorithm>(spec.algorithm);
-  if (algorithm == Algorithm::kIpopt) return RunIpopt(objective, spec, K0, progress, stop, resume);
+namespace {
+
+// The tuner's ranking of a candidate: any feasible point beats any infeasible one; infeasible
+// points by violation (the Run's key; MergeStarts picks the best start by it).
+double RankingKey(const CandidateValue& v) {
+  return v.feasible ? v.objective : 1e12 + std::max(v.max_violation(), 0.0) + 1e-9 * v.objective;
+}
+
+// The checks every NLopt run makes before it optimises: a failed result, or nullopt.
+std::optional<TuneResult> RefusedRun(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
+                                     const TunerCheckpoint* resume) {
   TuneResult result;
   result.algorithm = spec.algorithm;
   result.K = K0;
+  result.starts = spec.starts;
+  const std::optional<Algorithm> algorithm = TryParse<Algorithm>(spec.algorithm);
   if (!algorithm) {
     result.ok = false;
     result.status = "failed: unknown " + std::string(VocabularyKind<Algorithm>()) + " '" + spec.algorithm +
                     "' (valid: " + ValidNames<Algorithm>() + ")";
     return result;
   }
-  Run run;
-  run.objective = &objective;
-  run.simulations_at_start = objective.simulations();
-  run.spec = &spec;
-  run.K0 = K0;
-  run.free_index = FreeGainEntries(K0);
-  run.result = &result;
-  run.progress = &progress;
-  run.stop = stop;
-  const long simulations_at_start = run.simulations_at_start;
-  run.start = std::chrono::steady_clock::now();
-  const unsigned n = static_cast<unsigned>(run.free_index.size());
-  const unsigned m = static_cast<unsigned>(objective.num_constraints());
+  const unsigned n = static_cast<unsigned>(FreeGainEntries(K0).size());
   if (n == 0) {
     result.ok = false;
     result.status = "failed: the start gain is zero everywhere; logarithmic scaling needs a non-zero start (use lqr or place)";
@@ -309,119 +317,246 @@ TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::Mat
                     std::to_string(spec.seed) + ", " + std::to_string(spec.starts) + " starts)";
     return result;
   }
-  const Algorithm alg = *algorithm;
-  const AlgorithmTraits traits = Traits(alg);
-  const bool standard_nm = alg == Algorithm::kGtNelderMead;
   const std::optional<Algorithm> local = TryParse<Algorithm>(spec.local_algorithm);
-  if (!local || !Traits(*local).local_subsidiary) {
+  if (*algorithm != Algorithm::kIpopt && (!local || !Traits(*local).local_subsidiary)) {
     result.ok = false;
     result.status = "failed: local_algorithm '" + spec.local_algorithm + "' must be a local NLopt method";
     return result;
   }
+  return std::nullopt;
+}
+
+// Start s of the run, on its own: its point (start 0: the start gain, x = 0; start s > 0: the
+// s-th seeded log-uniform perturbation, replaying the draws of the starts before it), its budget
+// and wall time, its NLopt seed. resume (a one-start run only): continue that checkpoint.
+TuneResult RunStart(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0, int s,
+                    const ProgressFn& progress, const std::atomic<bool>* stop, const TunerCheckpoint* resume) {
+  TuneResult result;
+  result.algorithm = spec.algorithm;
+  result.K = K0;
+  const Algorithm alg = *TryParse<Algorithm>(spec.algorithm);
+  Run run;
+  run.objective = &objective;
+  run.simulations_at_start = objective.simulations();
+  run.spec = &spec;
+  run.K0 = K0;
+  run.free_index = FreeGainEntries(K0);
+  run.result = &result;
+  run.progress = &progress;
+  run.stop = stop;
+  run.wall_limit_s = StartWallTime(spec);
+  const long simulations_at_start = run.simulations_at_start;
+  run.start = std::chrono::steady_clock::now();
+  const unsigned n = static_cast<unsigned>(run.free_index.size());
+  const unsigned m = static_cast<unsigned>(objective.num_constraints());
+  const AlgorithmTraits traits = Traits(alg);
+  const bool standard_nm = alg == Algorithm::kGtNelderMead;
+  const Algorithm local = *TryParse<Algorithm>(spec.local_algorithm);
   const double bound = std::log(spec.bound_factor);
   const std::vector<double> lo(n, -bound), hi(n, bound);
-  std::mt19937_64 rng(spec.seed);
   result.starts = spec.starts;
-  std::string status;
-  int first_start = 0;
+  result.start_index = s;
+  run.start_index = s;
+  // Start 0 is the start gain; the others are seeded log-uniform perturbations of it.
+  std::vector<double> x(n, 0.0);
+  std::mt19937_64 rng(spec.seed);
+  for (int j = 1; j <= s; ++j)
+    for (unsigned i = 0; i < n; ++i) {
+      const double u = static_cast<double>(rng() >> 11) * 0x1.0p-53;  // portable uniform [0, 1)
+      x[i] = std::clamp((2 * u - 1) * spec.start_spread, -bound, bound);
+    }
   if (resume) {
     // Continue: the evaluations and wall time already used count against the budget; the best
     // point so far is evaluated again first (the same gain, bit for bit: the same x).
     result.resumed_from = *resume;
     result.evaluations = resume->evaluations;
     run.wall_time_before = resume->wall_time_s;
-    first_start = resume->start_index;
-    run.start_index = first_start;
     run.At(resume->x.data(), n);
     run.last_x.clear();
+    x = resume->x;
   }
-  for (int s = 0; s < spec.starts; ++s) {
-    // Start 0 is the start gain; the others are seeded log-uniform perturbations of it.
-    std::vector<double> x(n, 0.0);
-    if (s > 0)
-      for (unsigned i = 0; i < n; ++i) {
-        const double u = static_cast<double>(rng() >> 11) * 0x1.0p-53;  // portable uniform [0, 1)
-        x[i] = std::clamp((2 * u - 1) * spec.start_spread, -bound, bound);
-      }
-    if (s < first_start) continue;  // ran before the checkpoint (its draws are replayed above)
-    if (resume && s == first_start) x = resume->x;  // the interrupted start continues from its best
-    run.start_index = s;
-    const long remaining = spec.max_evaluations - result.evaluations;
-    const double time_left = spec.max_wall_time_s - result.wall_time_s;
-    if (remaining <= 0) {
-      status = "max_evaluations reached";
-      break;
-    }
-    if (time_left <= 0 || run.time_up) {
-      status = "max_wall_time_s reached";
-      break;
-    }
-    if (result.interrupted) break;
-    const long budget = s + 1 == spec.starts ? remaining : std::max(1L, remaining / (spec.starts - s));
+  std::string status;
+  const long remaining = StartBudget(spec, s) - result.evaluations;
+  const double time_left = run.wall_limit_s - result.wall_time_s;
+  if (remaining <= 0) {
+    status = "max_evaluations reached";
+  } else if (time_left <= 0 || run.time_up) {
+    status = "max_wall_time_s reached";
+  } else if (!result.interrupted) {
+    const long budget = remaining;
     if (standard_nm) {
       status = StandardNelderMead(run, x, lo, hi, spec.initial_step.value_or(std::min(0.5, bound / 2)), budget,
                                   spec.xtol_rel, spec.ftol_rel);
       if (result.interrupted) status = "interrupted";
-      continue;
-    }
-    nlopt::srand(spec.seed + static_cast<unsigned long>(s));
-    const bool wrap = !traits.native_constraints && m > 0;
-    nlopt::opt inner(NloptOf(alg), n);
-    nlopt::opt outer(wrap ? nlopt::AUGLAG : NloptOf(alg), n);
-    nlopt::opt& opt = wrap ? outer : inner;
-    run.outer = &opt;
-    opt.set_lower_bounds(lo);
-    opt.set_upper_bounds(hi);
-    opt.set_min_objective(Run::F, &run);
-    opt.set_maxeval(static_cast<int>(budget));
-    opt.set_maxtime(time_left);
-    opt.set_xtol_rel(spec.xtol_rel);
-    opt.set_ftol_rel(spec.ftol_rel);
-    if (m > 0) opt.add_inequality_mconstraint(Run::G, &run, std::vector<double>(m, kConstraintTolerance));
-    if (!traits.global) opt.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
-    nlopt::opt local_opt(NloptOf(*local), n);
-    if (alg == Algorithm::kGMlslLds) {
-      local_opt.set_xtol_rel(spec.xtol_rel);
-      local_opt.set_ftol_rel(spec.ftol_rel);
-      local_opt.set_maxeval(static_cast<int>(std::max(10L, budget / 10)));
+    } else {
+      nlopt::srand(spec.seed + static_cast<unsigned long>(s));
+      const bool wrap = !traits.native_constraints && m > 0;
+      nlopt::opt inner(NloptOf(alg), n);
+      nlopt::opt outer(wrap ? nlopt::AUGLAG : NloptOf(alg), n);
+      nlopt::opt& opt = wrap ? outer : inner;
+      run.outer = &opt;
+      opt.set_lower_bounds(lo);
+      opt.set_upper_bounds(hi);
+      opt.set_min_objective(Run::F, &run);
+      opt.set_maxeval(static_cast<int>(budget));
+      opt.set_maxtime(time_left);
+      opt.set_xtol_rel(spec.xtol_rel);
+      opt.set_ftol_rel(spec.ftol_rel);
+      if (m > 0) opt.add_inequality_mconstraint(Run::G, &run, std::vector<double>(m, kConstraintTolerance));
+      if (!traits.global) opt.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
+      nlopt::opt local_opt(NloptOf(local), n);
+      if (alg == Algorithm::kGMlslLds) {
+        local_opt.set_xtol_rel(spec.xtol_rel);
+        local_opt.set_ftol_rel(spec.ftol_rel);
+        local_opt.set_maxeval(static_cast<int>(std::max(10L, budget / 10)));
+        if (wrap) {
+          inner.set_local_optimizer(local_opt);
+        } else {
+          opt.set_local_optimizer(local_opt);
+        }
+      }
       if (wrap) {
-        inner.set_local_optimizer(local_opt);
-      } else {
-        opt.set_local_optimizer(local_opt);
+        inner.set_lower_bounds(lo);
+        inner.set_upper_bounds(hi);
+        inner.set_xtol_rel(spec.xtol_rel);
+        inner.set_ftol_rel(spec.ftol_rel);
+        inner.set_maxeval(static_cast<int>(budget));
+        if (!traits.global) inner.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
+        outer.set_local_optimizer(inner);
+        result.algorithm = "AUGLAG(" + spec.algorithm + ")";
       }
-    }
-    if (wrap) {
-      inner.set_lower_bounds(lo);
-      inner.set_upper_bounds(hi);
-      inner.set_xtol_rel(spec.xtol_rel);
-      inner.set_ftol_rel(spec.ftol_rel);
-      inner.set_maxeval(static_cast<int>(budget));
-      if (!traits.global) inner.set_initial_step(std::vector<double>(n, spec.initial_step.value_or(std::min(0.5, bound / 2))));
-      outer.set_local_optimizer(inner);
-      result.algorithm = "AUGLAG(" + spec.algorithm + ")";
-    }
-    double fopt = 0;
-    try {
-      const nlopt::result r = opt.optimize(x, fopt);
-      status = ResultText(r);
-    } catch (const nlopt::forced_stop&) {
-      status = result.interrupted ? "interrupted" : "max_wall_time_s reached";
-    } catch (const nlopt::roundoff_limited&) {
-      status = "roundoff limited (the best point is kept)";
-    } catch (const std::exception& e) {
-      if (result.evaluations >= spec.max_evaluations) {
-        status = "max_evaluations reached";
-      } else {
-        status = std::string("failed: ") + e.what();
-        result.ok = false;
+      double fopt = 0;
+      try {
+        const nlopt::result r = opt.optimize(x, fopt);
+        status = ResultText(r);
+      } catch (const nlopt::forced_stop&) {
+        status = result.interrupted ? "interrupted" : "max_wall_time_s reached";
+      } catch (const nlopt::roundoff_limited&) {
+        status = "roundoff limited (the best point is kept)";
+      } catch (const std::exception& e) {
+        if (result.evaluations >= StartBudget(spec, s)) {
+          status = "max_evaluations reached";
+        } else {
+          status = std::string("failed: ") + e.what();
+          result.ok = false;
+        }
       }
+      run.outer = nullptr;
     }
-    run.outer = nullptr;
   }
-  result.status = status + (spec.starts > 1 ? " (last of " + std::to_string(spec.starts) + " starts)" : "");
+  result.status = status;
   result.simulations = objective.simulations() - simulations_at_start;
   result.wall_time_s = run.wall_time_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - run.start).count();
   return result;
 }
 
+}  // namespace
+
+long StartBudget(const TuneSpec& spec, int start) {
+  const long starts = std::max(1, spec.starts);
+  return spec.max_evaluations / starts + (start < spec.max_evaluations % starts ? 1 : 0);
+}
+
+double StartWallTime(const TuneSpec& spec) { return spec.max_wall_time_s / std::max(1, spec.starts); }
+
+TuneResult MergeStarts(const TuneSpec& spec, const std::vector<TuneResult>& parts, bool with_history) {
+  TuneResult m;
+  m.algorithm = spec.algorithm;
+  m.starts = spec.starts;
+  if (parts.empty()) {
+    m.ok = false;
+    m.status = "failed: no start ran";
+    return m;
+  }
+  double best_key = INFINITY;
+  const TuneResult* best = nullptr;
+  // The history's running best: feasible beats infeasible, then the lower objective.
+  bool h_have = false, h_feasible = false;
+  double h_objective = 0;
+  for (const TuneResult& p : parts) {
+    if (!p.best_x.empty() || p.evaluations > 0) {
+      const double key = RankingKey(p.value);
+      if (!best || key < best_key) {
+        best = &p;
+        best_key = key;
+      }
+    }
+    if (with_history)
+      for (const HistoryPoint& h : p.history) {
+        if (!h_have || (h.feasible && !h_feasible) || (h.feasible == h_feasible && h.best_objective < h_objective)) {
+          h_have = true;
+          h_feasible = h.feasible;
+          h_objective = h.best_objective;
+        }
+        m.history.push_back({m.evaluations + h.evaluation, h_objective, h_feasible});
+      }
+    m.evaluations += p.evaluations;
+    m.simulations += p.simulations;
+    m.wall_time_s += p.wall_time_s;
+    m.ok = m.ok && p.ok;
+    m.interrupted = m.interrupted || p.interrupted;
+    for (const std::string& e : p.engines_used)
+      if (std::find(m.engines_used.begin(), m.engines_used.end(), e) == m.engines_used.end()) m.engines_used.push_back(e);
+  }
+  if (!best) best = &parts.front();
+  m.K = best->K;
+  m.value = best->value;
+  m.feasible = best->feasible;
+  m.best_x = best->best_x;
+  m.algorithm = parts.back().algorithm;
+  m.start_index = parts.back().start_index;
+  m.resumed_from = parts.front().resumed_from;
+  const std::string& last = parts.back().status;
+  m.status = spec.starts > 1 ? last + " (last of " + std::to_string(spec.starts) + " starts)" : last;
+  if (!m.ok)
+    for (const TuneResult& p : parts)
+      if (!p.ok) m.status = p.status;  // the failure, not the last start's status
+  return m;
+}
+
+TuneResult RunTunerStart(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0, int start,
+                         const ProgressFn& progress, const std::atomic<bool>* stop) {
+  if (TryParse<Algorithm>(spec.algorithm) == Algorithm::kIpopt) return RunIpopt(objective, spec, K0, progress, stop, nullptr);
+  if (auto refused = RefusedRun(objective, spec, K0, nullptr)) return *refused;
+  if (start < 0 || start >= spec.starts) {
+    TuneResult r;
+    r.algorithm = spec.algorithm;
+    r.K = K0;
+    r.ok = false;
+    r.status = "failed: start " + std::to_string(start) + " of a run with " + std::to_string(spec.starts) + " starts";
+    return r;
+  }
+  return RunStart(objective, spec, K0, start, progress, stop, nullptr);
+}
+
+TuneResult RunTuner(Objective& objective, const TuneSpec& spec, const Eigen::MatrixXd& K0,
+                    const ProgressFn& progress, const std::atomic<bool>* stop, const TunerCheckpoint* resume) {
+  if (resume && resume->finished) return ResultOfFinishedRun(objective, spec, K0, *resume);
+  if (TryParse<Algorithm>(spec.algorithm) == Algorithm::kIpopt) return RunIpopt(objective, spec, K0, progress, stop, resume);
+  if (auto refused = RefusedRun(objective, spec, K0, resume)) return *refused;
+  if (spec.starts <= 1) return RunStart(objective, spec, K0, 0, progress, stop, resume);
+  // Independent starts (each its own budget, wall time and seed), merged in start order: the
+  // same result as the starts run as separate tasks (job/tasks.h) and merged.
+  std::vector<TuneResult> parts;
+  int first = 0;
+  if (resume) {
+    parts.push_back(CheckpointPart(objective, spec, K0, *resume));
+    parts.back().resumed_from = *resume;
+    first = resume->start_index;  // the interrupted start runs again from its own point
+  }
+  for (int s = first; s < spec.starts; ++s) {
+    if (stop && stop->load()) break;
+    const TuneResult prefix = MergeStarts(spec, parts, false);
+    const ProgressFn view = [&](const TuneResult& r) {
+      if (!progress) return;
+      std::vector<TuneResult> now;
+      if (!parts.empty()) now.push_back(prefix);
+      now.push_back(r);
+      progress(MergeStarts(spec, now, false));
+    };
+    parts.push_back(RunStart(objective, spec, K0, s, view, stop, nullptr));
+    if (parts.back().interrupted) break;
+  }
+  return MergeStarts(spec, parts, true);
+}
 }  // namespace gaintune::tune

@@ -114,6 +114,56 @@ TEST(Tuner, SameSeedGivesBitIdenticalResults) {
   }
 }
 
+// Multi-start: the starts are independent runs (each its own budget and seed), so the starts run
+// one by one (as tasks of a distributed job, in any order and any process) and merged equal the
+// one-process run bit for bit, and the merged best is the best start.
+TEST(Tuner, MultiStartIsTheMergeOfItsIndependentStarts) {
+  for (const char* alg : {"LN_COBYLA", "GN_ISRES", "GT_NELDERMEAD", "LN_BOBYQA"}) {
+    Json j = TrackingProblem(1.0, alg, 203);
+    j["designs"].back()["starts"] = 4;
+    j["designs"].back()["start_spread"] = 1.5;
+    const Problem p = io::ParseProblem(j.dump(), ".");
+    const DesignSpec* d = p.FindDesign("tuned");
+    const Eigen::MatrixXd K0 = p.FindDesign(d->tune->start)->K;
+    Objective whole_obj(p);
+    const TuneResult whole = RunTuner(whole_obj, *d->tune, K0);
+    ASSERT_TRUE(whole.ok) << alg << ": " << whole.status;
+    std::vector<TuneResult> parts(4);
+    long budget = 0;
+    for (int s : {3, 1, 0, 2}) {  // any order, each on a fresh objective (another process)
+      Objective obj(p);
+      parts[s] = RunTunerStart(obj, *d->tune, K0, s);
+      EXPECT_LE(parts[s].evaluations, StartBudget(*d->tune, s)) << alg << " start " << s;
+      EXPECT_EQ(parts[s].start_index, s);
+    }
+    for (int s = 0; s < 4; ++s) budget += StartBudget(*d->tune, s);
+    EXPECT_EQ(budget, 203);
+    EXPECT_EQ(StartBudget(*d->tune, 0), 51);  // 203 = 51 + 51 + 51 + 50
+    EXPECT_EQ(StartBudget(*d->tune, 3), 50);
+    const TuneResult merged = MergeStarts(*d->tune, parts);
+    EXPECT_EQ(merged.evaluations, whole.evaluations) << alg;
+    EXPECT_EQ(merged.simulations, whole.simulations) << alg;
+    ASSERT_EQ(merged.K.size(), whole.K.size());
+    for (Eigen::Index i = 0; i < whole.K.size(); ++i) EXPECT_EQ(merged.K.data()[i], whole.K.data()[i]) << alg;
+    EXPECT_EQ(merged.value.objective, whole.value.objective) << alg;
+    EXPECT_EQ(merged.status, whole.status) << alg;
+    ASSERT_EQ(merged.history.size(), whole.history.size()) << alg;
+    for (size_t i = 0; i < whole.history.size(); ++i) {
+      EXPECT_EQ(merged.history[i].evaluation, whole.history[i].evaluation);
+      EXPECT_EQ(merged.history[i].best_objective, whole.history[i].best_objective);
+    }
+    EXPECT_EQ(whole.history.back().evaluation, whole.evaluations);
+    EXPECT_THAT(whole.status, ::testing::HasSubstr("(last of 4 starts)"));
+    // The best start by the ranking; the starts differ (their points are seeded perturbations).
+    double best = INFINITY;
+    for (const auto& r : parts)
+      if (r.feasible) best = std::min(best, r.value.objective);
+    ASSERT_TRUE(whole.feasible) << alg;
+    EXPECT_EQ(whole.value.objective, best) << alg;
+    EXPECT_NE(parts[0].value.objective, parts[1].value.objective) << alg;
+  }
+}
+
 TEST(Tuner, InfeasibleProblemIsReportedWithTheViolatedConstraint) {
   // A settling time under 0.05 s needs far more than 0.01 N at the step.
   Json j = TrackingProblem(0.01, "LN_COBYLA", 300);
