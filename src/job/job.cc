@@ -315,6 +315,14 @@ TunePlan PlanTune(const Problem& pr, const JobSpec& spec, std::vector<std::strin
     if (d->method == DesignMethod::kTune && !plan.objective)
       throw JobInputError(pr.source_path + ": design " + d->name + " is a tuner and needs /requirements/objective",
                           "/requirements/objective");
+  for (const auto& [name, parts] : spec.tuned_starts) {
+    const auto* d = pr.FindDesign(name);
+    if (!d || d->method != DesignMethod::kTune)
+      throw JobInputError("tuned_starts: " + name + " is not a tuner design of the problem");
+    if (static_cast<int>(parts.size()) != TaskStarts(*d->tune))
+      throw JobInputError("tuned_starts: design " + name + " has " + std::to_string(TaskStarts(*d->tune)) +
+                          " starts, " + std::to_string(parts.size()) + " results were given");
+  }
   for (const auto& [name, ck] : spec.resume) {
     const auto* d = pr.FindDesign(name);
     if (!d || d->method != DesignMethod::kTune)
@@ -344,8 +352,12 @@ void RunTune(Context& c, TunePlan& plan) {
       c.emit.Progress(d->name, r, t.max_evaluations, t.seed);
     };
     const auto it = c.spec.resume.find(d->name);
-    const tune::TuneResult r = tune::RunTuner(*plan.objective, t, K0, progress, c.cancel.flag(),
-                                              it == c.spec.resume.end() ? nullptr : &it->second);
+    const auto done = c.spec.tuned_starts.find(d->name);
+    const tune::TuneResult r =
+        done != c.spec.tuned_starts.end()
+            ? (done->second.size() == 1 ? done->second.front() : tune::MergeStarts(t, done->second))
+            : tune::RunTuner(*plan.objective, t, K0, progress, c.cancel.flag(),
+                             it == c.spec.resume.end() ? nullptr : &it->second);
     tuning[d->name] = TuningReportOf(r, t);
     c.result.checkpoints[d->name] = r.Checkpoint(t.seed, true);
     gains.emplace_back(d, r.K);
@@ -618,6 +630,60 @@ void RunExport(Context& c, const ExportPlan& plan) {
 }
 
 }  // namespace
+
+int TaskStarts(const TuneSpec& t) {
+  return TryParse<Algorithm>(t.algorithm) == Algorithm::kIpopt ? 1 : std::max(1, t.starts);
+}
+
+std::vector<Task> PlanTasks(const Problem& pr, const JobSpec& spec) {
+  std::vector<Task> tasks;
+  if (spec.kind != JobKind::kTune) return tasks;
+  std::vector<std::string> notes;
+  const TunePlan plan = PlanTune(pr, spec, &notes);  // the job's checks, as RunJob makes them
+  for (const auto* d : plan.designs) {
+    if (d->method != DesignMethod::kTune || spec.resume.count(d->name) || spec.tuned_starts.count(d->name)) continue;
+    for (int s = 0; s < TaskStarts(*d->tune); ++s) tasks.push_back({d->name, s});
+  }
+  return tasks;
+}
+
+std::string TaskKey(const Task& t) { return t.design + "/" + std::to_string(t.start); }
+
+tune::TuneResult RunTask(const Problem& pr, const JobSpec& spec, const Task& task, const ProgressSink& progress,
+                         const CancellationToken& cancel) {
+  if (spec.kind != JobKind::kTune) throw JobInputError("task " + TaskKey(task) + ": only tune jobs have tasks");
+  const DesignSpec* d = pr.FindDesign(task.design);
+  if (!d || d->method != DesignMethod::kTune)
+    throw JobInputError("task " + TaskKey(task) + ": " + task.design + " is not a tuner design of the problem");
+  const TuneSpec& t = *d->tune;
+  if (task.start < 0 || task.start >= TaskStarts(t))
+    throw JobInputError("task " + TaskKey(task) + ": design " + task.design + " has " +
+                        std::to_string(TaskStarts(t)) + " starts");
+  if (pr.requirements.objective.empty())
+    throw JobInputError(pr.source_path + ": design " + d->name + " is a tuner and needs /requirements/objective",
+                        "/requirements/objective");
+  Eigen::MatrixXd K0;
+  if (t.start == "given") {
+    K0 = t.start_K;
+  } else {
+    const DesignSpec* from = pr.FindDesign(t.start);
+    if (!from) throw JobInputError("task " + TaskKey(task) + ": no start design " + t.start);
+    K0 = ComputeOrRefuse(pr, *from).K;
+  }
+  std::unique_ptr<tune::Objective> objective;
+  try {
+    objective = std::make_unique<tune::Objective>(pr);
+  } catch (const std::invalid_argument& e) {
+    throw JobInputError(pr.source_path + ": " + e.what(), "/requirements");
+  }
+  Emitter emit(progress);
+  const tune::ProgressFn report = [&](const tune::TuneResult& r) {
+    emit.Progress(d->name, r, tune::StartBudget(t, task.start));
+  };
+  return TaskStarts(t) == 1 && t.starts <= 1
+             ? tune::RunTuner(*objective, t, K0, report, cancel.flag())
+             : tune::RunTunerStart(*objective, t, K0, task.start, report, cancel.flag());
+}
 
 JobResult RunJob(const Problem& pr, const JobSpec& spec, io::OutputSink& sink, const ProgressSink& progress,
                  const CancellationToken& cancel) {

@@ -39,6 +39,7 @@
 #include "gaintune/export/fixed_point.h"
 #include "gaintune/io/output_sink.h"
 #include "gaintune/job/events.h"
+#include "gaintune/job/tasks.h"
 #include "gaintune/tune/tuner.h"
 
 namespace gaintune::job {
@@ -108,6 +109,10 @@ struct JobSpec {
   std::vector<std::string> designs;
   bool checkpoint = false;                                // tune: see the contract above
   std::map<std::string, tune::TunerCheckpoint> resume;   // tune: design name -> checkpoint
+  // tune: design name -> the result of each of its starts (index = start), run elsewhere as
+  // tasks (job/tasks.h); such a design is not tuned again but assembled from them
+  // (tune::MergeStarts), so the job's result is the one-process result.
+  std::map<std::string, std::vector<tune::TuneResult>> tuned_starts;
   BenchJobOptions bench;
   ExportJobOptions export_options;
 };

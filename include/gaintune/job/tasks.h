@@ -1,0 +1,53 @@
+// The independent units of work a job splits into, for workers on many machines (`gaintune
+// worker`, issue 13). A tune job's tasks are the starts of its tuner designs: one per start
+// (TuneSpec::starts; the Ipopt tuner has one), each independent of the others (tune::RunTunerStart:
+// its own point, budget, wall time and seed). A task runs anywhere, in any order, and returns the
+// start's tune::TuneResult; RunJob with JobSpec::tuned_starts holding every start's result is the
+// final, assembling task: it merges the starts (tune::MergeStarts), evaluates every design and
+// writes the artifacts. Its result equals RunJob run in one process, bit for bit apart from wall
+// times (tested). Simulate, bench and export jobs have no tasks (PlanTasks is empty): one
+// process runs them whole.
+//
+// TuneResultToJson / TuneResultFromJson carry a task's result between processes exactly: every
+// double as the shortest decimal that reads back to the same bits, non-finite ones as strings.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "gaintune/core/problem.h"
+#include "gaintune/job/events.h"
+#include "gaintune/tune/result.h"
+
+namespace gaintune::job {
+
+struct JobSpec;
+class CancellationToken;
+
+struct Task {
+  std::string design;  // a tuner design of the problem
+  int start = 0;       // its start, 0 .. TaskStarts - 1
+};
+
+// "<design>/<start>": the task's name in a store and in messages.
+std::string TaskKey(const Task& task);
+
+// The starts a tuner design is split into: TuneSpec::starts (at least 1); the Ipopt tuner: 1.
+int TaskStarts(const TuneSpec& tune);
+
+// The tasks of a job: every start of every selected tuner design not resumed from a checkpoint
+// nor given in JobSpec::tuned_starts, in design then start order. Makes RunJob's input checks
+// (throws JobInputError as RunJob would). Empty for simulate, bench and export.
+std::vector<Task> PlanTasks(const Problem& problem, const JobSpec& spec);
+
+// Runs one task. progress: tuner_progress events of the start (its own sequence numbers; budget =
+// the start's). cancel stops it at its next evaluation (the result then says interrupted).
+// Throws JobInputError for a task the problem does not have.
+tune::TuneResult RunTask(const Problem& problem, const JobSpec& spec, const Task& task,
+                         const ProgressSink& progress, const CancellationToken& cancel);
+
+std::string TuneResultToJson(const tune::TuneResult& result);
+// Throws JobInputError for text that is not a TuneResultToJson document.
+tune::TuneResult TuneResultFromJson(const std::string& text);
+
+}  // namespace gaintune::job
