@@ -95,7 +95,7 @@ list(FILTER GAINTUNE_SOURCES EXCLUDE REGEX ".*/src/cli/.*")
 # without it (a faster build while working on the rest).
 option(GAINTUNE_BUILD_SERVICE "Build the HTTP service and its store" ON)
 if(NOT GAINTUNE_BUILD_SERVICE)
-  list(FILTER GAINTUNE_SOURCES EXCLUDE REGEX ".*/src/(service|store)/.*")
+  list(FILTER GAINTUNE_SOURCES EXCLUDE REGEX ".*/src/(service|store|worker)/.*")
 endif()
 add_library(gaintune ${GAINTUNE_SOURCES} ${PROJECT_BINARY_DIR}/generated/version.cc)
 add_library(gaintune::gaintune ALIAS gaintune)
@@ -116,7 +116,7 @@ target_link_libraries(gaintune
 
 file(GLOB GAINTUNE_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/cli/*.cc)
 if(NOT GAINTUNE_BUILD_SERVICE)
-  list(FILTER GAINTUNE_CLI_SOURCES EXCLUDE REGEX ".*/src/cli/(serve|submit)_command\\.cc")
+  list(FILTER GAINTUNE_CLI_SOURCES EXCLUDE REGEX ".*/src/cli/(serve|submit|worker)_command\\.cc")
 endif()
 add_executable(gaintune_cli ${GAINTUNE_CLI_SOURCES})
 set_target_properties(gaintune_cli PROPERTIES OUTPUT_NAME gaintune RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -55,6 +55,7 @@ void AddTuneCommand(CLI::App& app, std::vector<Command>& commands);
 void AddBenchCommand(CLI::App& app, std::vector<Command>& commands);
 // The service and its clients (serve_command.cc, submit_command.cc).
 void AddServeCommand(CLI::App& app, std::vector<Command>& commands);
+void AddWorkerCommand(CLI::App& app, std::vector<Command>& commands);
 void AddSubmitCommand(CLI::App& app, std::vector<Command>& commands);
 void AddFetchCommand(CLI::App& app, std::vector<Command>& commands);
 

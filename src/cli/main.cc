@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   AddBenchCommand(app, commands);
 #ifndef GAINTUNE_NO_SERVICE
   AddServeCommand(app, commands);
+  AddWorkerCommand(app, commands);
   AddSubmitCommand(app, commands);
   AddFetchCommand(app, commands);
 #endif

@@ -28,8 +28,12 @@ void AddServeCommand(CLI::App& app, std::vector<Command>& commands) {
       ->capture_default_str();
   sub->add_option("--io-threads", o->io_threads, "threads serving HTTP")->capture_default_str();
   sub->add_flag("--quiet", *quiet, "no line per request (job state changes are still logged)");
-  commands.push_back({sub, [o, quiet]() {
+  auto front_end = std::make_shared<bool>(false);
+  sub->add_flag("--front-end", *front_end,
+                "run no jobs: only accept, show and cancel them (gaintune worker processes on the same PostgreSQL store run them)");
+  commands.push_back({sub, [o, quiet, front_end]() {
     o->log_requests = !*quiet;
+    o->run_jobs = !*front_end;
     try {
       return service::RunServer(*o);
     } catch (const std::invalid_argument& e) {

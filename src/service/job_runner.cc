@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "gaintune/store/store_sink.h"
+#include "gaintune/store/task_queue.h"
 #include "service/job_request.h"
 
 namespace gaintune::service {
@@ -110,6 +111,10 @@ JobRunner::JobRunner(store::Store& store, const ServerOptions& options, Metrics&
 JobRunner::~JobRunner() { Stop(); }
 
 void JobRunner::Start() {
+  if (!options_.run_jobs) {
+    watchdog_ = std::thread([this]() { WatchdogLoop(); });
+    return;
+  }
   for (const auto& id : store_.RequeueRunning()) {
     const auto rec = store_.GetJob(id);
     const bool has_checkpoint = rec && !rec->checkpoints_json.empty();
@@ -164,6 +169,13 @@ JobRunner::CancelOutcome JobRunner::Cancel(const std::string& id) {
     const auto rec = store_.GetJob(id);
     if (!rec) return CancelOutcome::kNotFound;
     if (store::IsFinished(rec->state)) return CancelOutcome::kFinished;
+    // Running in another process on the same database (a worker's tasks): ask it to stop.
+    if (auto* queue = dynamic_cast<store::TaskQueue*>(&store_); queue && rec->state == store::JobState::kRunning) {
+      if (queue->RequestCancel(id)) {
+        Event(id, {{"kind", "cancel_requested"}, {"message", "the workers running its tasks stop at their next heartbeat"}});
+        return CancelOutcome::kAccepted;
+      }
+    }
     // Claimed between the two looks: look again.
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }

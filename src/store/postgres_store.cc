@@ -24,10 +24,13 @@
 // does: with several front ends on one database it takes the other live servers' jobs too (the
 // heartbeats of issue 13's workers are to replace it there).
 #include <libpq-fe.h>
+#include <poll.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <cmath>
 #include <charconv>
 #include <chrono>
 #include <condition_variable>
@@ -40,6 +43,7 @@
 #include <vector>
 
 #include "gaintune/store/postgres.h"
+#include "gaintune/store/task_queue.h"
 #include "store/job_id.h"
 
 namespace gaintune::store {
@@ -100,10 +104,31 @@ CREATE TABLE gaintune_artifacts (
 ALTER TABLE gaintune_jobs ADD COLUMN worker text, ADD COLUMN heartbeat_at timestamptz;
 CREATE INDEX gaintune_jobs_running_by_heartbeat ON gaintune_jobs (heartbeat_at) WHERE state = 'running';
 )sql"},
+    // The task queue of `gaintune worker` (store/task_queue.h): a job's tasks with their state,
+    // worker, heartbeat (the database's clock), attempts, completions and result; a job's cancel
+    // request, which the workers running its tasks see at their heartbeat.
+    {3, R"sql(
+CREATE TABLE gaintune_tasks (
+  job_id text NOT NULL REFERENCES gaintune_jobs (id) ON DELETE CASCADE,
+  key text NOT NULL,
+  ord integer NOT NULL,
+  state text NOT NULL CHECK (state IN ('queued', 'running', 'done')),
+  attempts integer NOT NULL DEFAULT 0,
+  completions integer NOT NULL DEFAULT 0,
+  worker text,
+  heartbeat_at timestamptz,
+  finished_at timestamptz,
+  result text NOT NULL DEFAULT '',
+  PRIMARY KEY (job_id, key)
+);
+CREATE INDEX gaintune_tasks_queued ON gaintune_tasks (job_id, ord) WHERE state = 'queued';
+CREATE INDEX gaintune_tasks_running_by_heartbeat ON gaintune_tasks (heartbeat_at) WHERE state = 'running';
+ALTER TABLE gaintune_jobs ADD COLUMN cancel_requested boolean NOT NULL DEFAULT false;
+)sql"},
 };
-constexpr int kLatestVersion = 2;
+constexpr int kLatestVersion = 3;
 
-std::string WorkerName() {
+std::string ProcessName() {
   char host[256] = {};
   if (gethostname(host, sizeof host - 1) != 0) std::strcpy(host, "unknown-host");
   return std::string(host) + ":" + std::to_string(static_cast<long>(getpid()));
@@ -238,6 +263,17 @@ class Connection {
   Connection& operator=(const Connection&) = delete;
 
   bool Lost() const { return PQstatus(c_) != CONNECTION_OK; }
+  int Socket() const { return PQsocket(c_); }
+  // Reads what the server sent; true when a notification was among it.
+  bool ConsumeNotifications() {
+    if (!PQconsumeInput(c_)) return false;
+    bool any = false;
+    while (PGnotify* n = PQnotifies(c_)) {
+      any = true;
+      PQfreemem(n);
+    }
+    return any;
+  }
   bool Idle() const { return PQtransactionStatus(c_) == PQTRANS_IDLE; }
 
   // Re-establishes a lost connection: PQreset, 50 ms, 100 ms, ... (at most 1 s) apart, for
@@ -429,10 +465,10 @@ void Migrate(Connection& c, int target) {
 
 enum class Tx { kRead, kWrite };
 
-class PostgresStore : public Store {
+class PostgresStore : public Store, public TaskQueue {
  public:
   explicit PostgresStore(const std::string& uri, int schema_version = kLatestVersion)
-      : pool_(uri, kMaxConnections), worker_(WorkerName()) {
+      : pool_(uri, kMaxConnections), worker_(ProcessName()), uri_(uri) {
     std::unique_ptr<Connection> c;
     try {
       c = std::make_unique<Connection>(uri);
@@ -635,7 +671,9 @@ class PostgresStore : public Store {
   std::vector<std::string> RequeueRunning() override {
     return Run("RequeueRunning", Tx::kWrite, [&](Connection& c) {
       // Locks the rows oldest first (two concurrent calls cannot deadlock), then updates them.
-      Result r = c.Exec("WITH l AS (SELECT seq FROM gaintune_jobs WHERE state = 'running' ORDER BY seq FOR UPDATE), "
+      // A job split into tasks is the workers' (their heartbeats and Reap look after it).
+      Result r = c.Exec("WITH l AS (SELECT seq FROM gaintune_jobs j WHERE state = 'running' AND NOT EXISTS "
+                        "(SELECT 1 FROM gaintune_tasks t WHERE t.job_id = j.id) ORDER BY seq FOR UPDATE), "
                         "r AS (UPDATE gaintune_jobs j SET state = 'queued', worker = NULL, heartbeat_at = NULL "
                         "FROM l WHERE j.seq = l.seq RETURNING j.id, j.seq) SELECT id FROM r ORDER BY seq");
       std::vector<std::string> ids;
@@ -649,6 +687,211 @@ class PostgresStore : public Store {
       Result r = c.Exec("DELETE FROM gaintune_jobs WHERE id = $1 AND state IN ('succeeded', 'failed', 'cancelled')",
                         {Param::Text(id)});
       return std::strcmp(PQcmdTuples(r.get()), "0") != 0;
+    });
+  }
+
+  // --- the task queue (store/task_queue.h) ---
+
+  std::string WorkerName() const override { return worker_; }
+
+  bool SplitJob(const std::string& job_id, const std::vector<std::string>& keys) override {
+    return Run("SplitJob", Tx::kWrite, [&](Connection& c) {
+      Result r = c.Exec("SELECT 1 FROM gaintune_jobs WHERE id = $1 AND state = 'running' AND worker = $2 FOR UPDATE",
+                        {Param::Text(job_id), Param::Text(worker_)});
+      if (PQntuples(r.get()) == 0) return false;
+      // A job split before (its splitter died before the job ended) keeps its tasks and results.
+      Result have = c.Exec("SELECT count(*) FROM gaintune_tasks WHERE job_id = $1", {Param::Text(job_id)});
+      if (Int(have.get(), 0, 0) == 0) {
+        std::vector<std::string> all = keys;
+        all.push_back(kAssembleTask);
+        for (size_t i = 0; i < all.size(); ++i)
+          c.Exec("INSERT INTO gaintune_tasks (job_id, key, ord, state) VALUES ($1, $2, $3, 'queued')",
+                 {Param::Text(job_id), Param::Text(all[i]), Param::Int(static_cast<long long>(i))});
+      }
+      // The job's own claim is over: its tasks carry the heartbeats now.
+      c.Exec("UPDATE gaintune_jobs SET worker = NULL, heartbeat_at = NULL WHERE id = $1", {Param::Text(job_id)});
+      c.Exec("NOTIFY gaintune_tasks");
+      return true;
+    });
+  }
+
+  std::optional<ClaimedTask> ClaimTask() override {
+    return Run("ClaimTask", Tx::kWrite, [&](Connection& c) -> std::optional<ClaimedTask> {
+      Result r = c.Exec(
+          "WITH next AS (SELECT t.job_id, t.key FROM gaintune_tasks t JOIN gaintune_jobs j ON j.id = t.job_id "
+          "  WHERE t.state = 'queued' AND j.state = 'running' AND NOT j.cancel_requested "
+          "  AND (t.key <> $2 OR NOT EXISTS (SELECT 1 FROM gaintune_tasks u WHERE u.job_id = t.job_id "
+          "                                  AND u.key <> $2 AND u.state <> 'done')) "
+          "  ORDER BY j.seq, t.ord LIMIT 1 FOR UPDATE OF t SKIP LOCKED) "
+          "UPDATE gaintune_tasks t SET state = 'running', worker = $1, attempts = t.attempts + 1, "
+          "  heartbeat_at = now() FROM next WHERE t.job_id = next.job_id AND t.key = next.key "
+          "RETURNING t.job_id, t.key, t.attempts, "
+          "  (SELECT request_json FROM gaintune_jobs WHERE id = t.job_id), "
+          "  (SELECT checkpoints_json FROM gaintune_jobs WHERE id = t.job_id)",
+          {Param::Text(worker_), Param::Text(kAssembleTask)});
+      if (PQntuples(r.get()) == 0) return std::nullopt;
+      ClaimedTask t;
+      t.job_id = Text(r.get(), 0, 0);
+      t.key = Text(r.get(), 0, 1);
+      t.attempts = static_cast<int>(Int(r.get(), 0, 2));
+      t.request_json = Text(r.get(), 0, 3);
+      t.checkpoints_json = Text(r.get(), 0, 4);
+      return t;
+    });
+  }
+
+  bool Heartbeat(const ClaimedTask& t) override {
+    return Run("Heartbeat", Tx::kWrite, [&](Connection& c) {
+      Result r = c.Exec(
+          "UPDATE gaintune_tasks t SET heartbeat_at = now() FROM gaintune_jobs j "
+          "WHERE t.job_id = $1 AND t.key = $2 AND t.worker = $3 AND t.state = 'running' AND j.id = t.job_id "
+          "RETURNING j.state = 'running' AND NOT j.cancel_requested",
+          {Param::Text(t.job_id), Param::Text(t.key), Param::Text(worker_)});
+      return PQntuples(r.get()) == 1 && Text(r.get(), 0, 0) == "t";
+    });
+  }
+
+  bool CompleteTask(const ClaimedTask& t, const std::string& result) override {
+    return Run("CompleteTask", Tx::kWrite, [&](Connection& c) {
+      Result r = c.Exec(
+          "UPDATE gaintune_tasks SET state = 'done', result = $4, completions = completions + 1, "
+          "finished_at = now(), heartbeat_at = NULL "
+          "WHERE job_id = $1 AND key = $2 AND worker = $3 AND state = 'running' RETURNING 1",
+          {Param::Text(t.job_id), Param::Text(t.key), Param::Text(worker_), Param::Text(result)});
+      if (PQntuples(r.get()) == 0) return false;
+      c.Exec("NOTIFY gaintune_tasks");
+      return true;
+    });
+  }
+
+  void ReleaseTask(const ClaimedTask& t) override {
+    Run("ReleaseTask", Tx::kWrite, [&](Connection& c) {
+      c.Exec("UPDATE gaintune_tasks SET state = 'queued', worker = NULL, heartbeat_at = NULL "
+             "WHERE job_id = $1 AND key = $2 AND worker = $3 AND state = 'running'",
+             {Param::Text(t.job_id), Param::Text(t.key), Param::Text(worker_)});
+      c.Exec("NOTIFY gaintune_tasks");
+      return 0;
+    });
+  }
+
+  std::map<std::string, std::string> TaskResults(const std::string& job_id) override {
+    return Run("TaskResults", Tx::kRead, [&](Connection& c) {
+      Result r = c.Exec("SELECT key, result FROM gaintune_tasks WHERE job_id = $1 AND state = 'done' AND key <> $2",
+                        {Param::Text(job_id), Param::Text(kAssembleTask)});
+      std::map<std::string, std::string> out;
+      for (int i = 0; i < PQntuples(r.get()); ++i) out[Text(r.get(), i, 0)] = Text(r.get(), i, 1);
+      return out;
+    });
+  }
+
+  bool FinishAssembly(const ClaimedTask& t, const std::map<std::string, std::string>& files, JobState state,
+                      const std::string& error, const std::string& document_name) override {
+    return Run("FinishAssembly", Tx::kWrite, [&](Connection& c) {
+      Result r = c.Exec(
+          "UPDATE gaintune_tasks SET state = 'done', completions = completions + 1, finished_at = now(), "
+          "heartbeat_at = NULL WHERE job_id = $1 AND key = $2 AND worker = $3 AND state = 'running' RETURNING 1",
+          {Param::Text(t.job_id), Param::Text(t.key), Param::Text(worker_)});
+      if (PQntuples(r.get()) == 0) return false;
+      c.Exec("DELETE FROM gaintune_artifacts WHERE job_id = $1", {Param::Text(t.job_id)});
+      for (const auto& [path, content] : files)
+        c.Exec("INSERT INTO gaintune_artifacts (job_id, path, content) VALUES ($1, $2, $3)",
+               {Param::Text(t.job_id), Param::Text(path), Param::Bytes(content)});
+      const std::string state_name(ToString(state));
+      c.Exec("UPDATE gaintune_jobs SET state = $2, error = $3, document_name = $4, finished_at = now(), "
+             "worker = NULL, heartbeat_at = NULL WHERE id = $1 AND state = 'running'",
+             {Param::Text(t.job_id), Param::Text(state_name), Param::Text(error), Param::Text(document_name)});
+      return true;
+    });
+  }
+
+  bool RequestCancel(const std::string& job_id) override {
+    return Run("RequestCancel", Tx::kWrite, [&](Connection& c) {
+      Result r = c.Exec("UPDATE gaintune_jobs SET cancel_requested = true WHERE id = $1 AND state = 'running' "
+                        "RETURNING 1",
+                        {Param::Text(job_id)});
+      c.Exec("NOTIFY gaintune_tasks");
+      return PQntuples(r.get()) == 1;
+    });
+  }
+
+  std::vector<std::string> Reap(double grace_s, int max_attempts) override {
+    return Run("Reap", Tx::kWrite, [&](Connection& c) {
+      std::vector<std::string> lines;
+      const std::string grace = std::to_string(grace_s);
+      // Silent tasks past their attempts fail their job (once: the job is then no longer running).
+      Result dead = c.Exec(
+          "SELECT t.job_id, t.key, t.attempts, coalesce(t.worker, '') FROM gaintune_tasks t "
+          "JOIN gaintune_jobs j ON j.id = t.job_id WHERE t.state = 'running' AND j.state = 'running' "
+          "AND t.heartbeat_at < now() - make_interval(secs => $1::float8) AND t.attempts >= $2 "
+          "ORDER BY j.seq, t.ord FOR UPDATE OF t, j SKIP LOCKED",
+          {Param::Text(grace), Param::Int(max_attempts)});
+      for (int i = 0; i < PQntuples(dead.get()); ++i) {
+        const std::string job = Text(dead.get(), i, 0), key = Text(dead.get(), i, 1);
+        const std::string msg = "task " + key + " was lost " + Text(dead.get(), i, 2) +
+                                " times (its worker, last " + Text(dead.get(), i, 3) + ", stopped sending heartbeats for " +
+                                grace + " s); the job is failed after " + std::to_string(max_attempts) + " attempts";
+        Result f = c.Exec("UPDATE gaintune_jobs SET state = 'failed', error = $2, finished_at = now() "
+                          "WHERE id = $1 AND state = 'running' RETURNING 1",
+                          {Param::Text(job), Param::Text(msg)});
+        if (PQntuples(f.get())) lines.push_back("job " + job + " failed: " + msg);
+      }
+      Result back = c.Exec(
+          "WITH l AS (SELECT t.job_id, t.key FROM gaintune_tasks t WHERE t.state = 'running' "
+          "  AND t.heartbeat_at < now() - make_interval(secs => $1::float8) AND t.attempts < $2 "
+          "  ORDER BY t.job_id, t.ord FOR UPDATE SKIP LOCKED) "
+          "UPDATE gaintune_tasks t SET state = 'queued', worker = NULL, heartbeat_at = NULL FROM l "
+          "WHERE t.job_id = l.job_id AND t.key = l.key RETURNING t.job_id, t.key, t.attempts",
+          {Param::Text(grace), Param::Int(max_attempts)});
+      for (int i = 0; i < PQntuples(back.get()); ++i)
+        lines.push_back("job " + Text(back.get(), i, 0) + ": task " + Text(back.get(), i, 1) +
+                        " re-queued (no heartbeat for " + grace + " s; attempt " + Text(back.get(), i, 2) + ")");
+      Result cancelled = c.Exec(
+          "UPDATE gaintune_jobs j SET state = 'cancelled', error = 'cancelled', finished_at = now(), worker = NULL, "
+          "heartbeat_at = NULL WHERE j.state = 'running' AND j.cancel_requested AND NOT EXISTS "
+          "(SELECT 1 FROM gaintune_tasks t WHERE t.job_id = j.id AND t.state = 'running') "
+          "AND EXISTS (SELECT 1 FROM gaintune_tasks t WHERE t.job_id = j.id) RETURNING j.id");
+      for (int i = 0; i < PQntuples(cancelled.get()); ++i)
+        lines.push_back("job " + Text(cancelled.get(), i, 0) + " cancelled");
+      if (PQntuples(back.get())) c.Exec("NOTIFY gaintune_tasks");
+      return lines;
+    });
+  }
+
+  void WaitForWork(double timeout_s) override {
+    std::unique_lock<std::mutex> lock(listen_m_);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    try {
+      if (!listen_ || listen_->Lost()) {
+        listen_.reset();
+        listen_ = std::make_unique<Connection>(uri_);
+        listen_->ExecScript("LISTEN gaintune_tasks");
+      }
+      if (listen_->ConsumeNotifications()) return;  // one came since the last wait
+      for (;;) {
+        const double left = std::chrono::duration<double>(until - std::chrono::steady_clock::now()).count();
+        if (left <= 0) return;
+        pollfd pfd{listen_->Socket(), POLLIN, 0};
+        const int n = poll(&pfd, 1, static_cast<int>(std::ceil(left * 1000)));
+        if (n < 0 && errno != EINTR) return;
+        if (n > 0 && (listen_->ConsumeNotifications() || listen_->Lost())) return;
+      }
+    } catch (const StoreError&) {
+      // The server is away: sleep out the timeout (the caller's next call reconnects).
+      listen_.reset();
+      std::this_thread::sleep_until(until);
+    }
+  }
+
+  std::vector<TaskInfo> ListTasks(const std::string& job_id) override {
+    return Run("ListTasks", Tx::kRead, [&](Connection& c) {
+      Result r = c.Exec("SELECT key, state, coalesce(worker, ''), attempts, completions FROM gaintune_tasks "
+                        "WHERE job_id = $1 ORDER BY ord",
+                        {Param::Text(job_id)});
+      std::vector<TaskInfo> out;
+      for (int i = 0; i < PQntuples(r.get()); ++i)
+        out.push_back({Text(r.get(), i, 0), Text(r.get(), i, 1), Text(r.get(), i, 2),
+                       static_cast<int>(Int(r.get(), i, 3)), static_cast<int>(Int(r.get(), i, 4))});
+      return out;
     });
   }
 
@@ -717,6 +960,9 @@ class PostgresStore : public Store {
 
   Pool pool_;
   const std::string worker_;
+  const std::string uri_;
+  std::mutex listen_m_;
+  std::unique_ptr<Connection> listen_;  // LISTEN gaintune_tasks (WaitForWork)
 };
 
 }  // namespace

@@ -14,7 +14,7 @@
 #   export GAINTUNE_TEST_POSTGRES_DIR=DIR
 # Durability is off (fsync = off): the cluster is for tests and is thrown away.
 # stop DIR: stops the server (fast shutdown) and removes DIR (only a folder this script made).
-# status DIR: pg_ctl status. Environment: PG_BIN (default /usr/lib/postgresql/15/bin).
+# status DIR: pg_ctl status. restart DIR [PAUSE_S]: stop, pause, start on the same port. Environment: PG_BIN (default /usr/lib/postgresql/15/bin).
 set -euo pipefail
 
 PG_BIN="${PG_BIN:-/usr/lib/postgresql/15/bin}"
@@ -112,6 +112,16 @@ stop() {
   rm -rf "$dir"
 }
 
+# restart DIR [PAUSE_S]: stops the server (fast: every connection is terminated), waits PAUSE_S
+# seconds (default 2) while nothing answers, and starts it again on the same port.
+restart() {
+  local dir="${1:-}" pause="${2:-2}"
+  [ -n "$dir" ] && [ -f "$dir/$MARKER" ] && [ -f "$dir/port" ] || die "usage: $0 restart DIR [PAUSE_S]"
+  as_owner "$PG_BIN/pg_ctl" -D "$dir/data" -m fast -w -t 60 stop >/dev/null
+  sleep "$pause"
+  as_owner "$PG_BIN/pg_ctl" -D "$dir/data" -l "$dir/server.log" -w -t 60 -o "-p $(cat "$dir/port")" start >/dev/null
+}
+
 status() {
   local dir="${1:-}"
   [ -n "$dir" ] && [ -f "$dir/$MARKER" ] || die "usage: $0 status DIR (a cluster made by this script)"
@@ -122,5 +132,6 @@ case "${1:-}" in
   start) shift; start "$@" ;;
   stop) shift; stop "$@" ;;
   status) shift; status "$@" ;;
-  *) echo "usage: $0 start [DIR] | stop DIR | status DIR" >&2; exit 2 ;;
+  restart) shift; restart "$@" ;;
+  *) echo "usage: $0 start [DIR] | stop DIR | status DIR | restart DIR [PAUSE_S]" >&2; exit 2 ;;
 esac

@@ -31,6 +31,7 @@
 
 #include "gaintune/store/postgres.h"
 #include "gaintune/store/store.h"
+#include "gaintune/store/task_queue.h"
 
 namespace gaintune::store::internal {
 // src/store/postgres_store.cc: test hooks, not in a header.
@@ -778,7 +779,7 @@ TEST_F(PostgresStore, SchemaIsVersionedAndOpeningTwiceIsANoOp) {
   EXPECT_EQ(db_->Query("SELECT version FROM gaintune_schema"), std::to_string(internal::PostgresSchemaVersion()));
   const std::string tables = db_->Query(
       "SELECT string_agg(tablename, ',' ORDER BY tablename) FROM pg_tables WHERE tablename LIKE 'gaintune%'");
-  EXPECT_EQ(tables, "gaintune_artifacts,gaintune_events,gaintune_jobs,gaintune_schema");
+  EXPECT_EQ(tables, "gaintune_artifacts,gaintune_events,gaintune_jobs,gaintune_schema,gaintune_tasks");
   db_->Open();
   EXPECT_EQ(db_->Query("SELECT count(*) FROM gaintune_schema"), "1");
   EXPECT_EQ(db_->Query("SELECT version FROM gaintune_schema"), std::to_string(internal::PostgresSchemaVersion()));
@@ -814,6 +815,95 @@ TEST_F(PostgresStore, ADatabaseOfTheFirstSchemaIsMigrated) {
   ASSERT_TRUE(claimed.has_value());
   EXPECT_EQ(claimed->id, "00000000000000aa");
   EXPECT_EQ(db_->Query("SELECT worker IS NOT NULL AND heartbeat_at IS NOT NULL FROM gaintune_jobs"), "t");
+}
+
+TEST_F(PostgresStore, ADatabaseOfThePreviousSchemaIsMigrated) {
+  internal::MigratePostgresTo(db_->uri(), internal::PostgresSchemaVersion() - 1);
+  db_->Query("INSERT INTO gaintune_jobs (id, state, command, problem_name, request_json, progress_json, worker) "
+             "VALUES ('00000000000000bb', 'running', 'tune', 'old', '{}', '{\"designs\":[]}', 'old-host:1')");
+  auto store = db_->Open();
+  EXPECT_EQ(db_->Query("SELECT version FROM gaintune_schema"), std::to_string(internal::PostgresSchemaVersion()));
+  EXPECT_EQ(db_->Query("SELECT cancel_requested FROM gaintune_jobs"), "f");
+  EXPECT_EQ(db_->Query("SELECT count(*) FROM gaintune_tasks"), "0");
+  // The running job of the old version is re-queued by a starting server, as before.
+  EXPECT_EQ(store->RequeueRunning(), std::vector<std::string>{"00000000000000bb"});
+}
+
+// The task queue of the workers (store/task_queue.h), call by call: claim order, the assemble
+// task gated on the others, a result stored once and only by its claimant, a silent task handed
+// on by Reap (the database's clock), a task lost too often failing its job, a cancel request.
+TEST_F(PostgresStore, TheTaskQueueHandsEachTaskOnceAndOnlyItsClaimantCompletesIt) {
+  auto store = db_->Open();
+  auto* q = dynamic_cast<TaskQueue*>(store.get());
+  ASSERT_NE(q, nullptr);
+  const std::string id = store->CreateJob(MakeJob("tasks"), nullptr).id;
+  ASSERT_TRUE(store->ClaimNextQueued().has_value());
+  ASSERT_TRUE(q->SplitJob(id, {"d/0", "d/1"}));
+  const auto t0 = q->ClaimTask(), t1 = q->ClaimTask();
+  ASSERT_TRUE(t0 && t1);
+  EXPECT_EQ(t0->key, "d/0");
+  EXPECT_EQ(t1->key, "d/1");
+  EXPECT_EQ(t0->request_json, MakeJob("tasks").request_json);
+  EXPECT_FALSE(q->ClaimTask().has_value());  // assemble waits for both
+  EXPECT_TRUE(q->Heartbeat(*t0));
+  EXPECT_TRUE(q->CompleteTask(*t0, "r0"));
+  EXPECT_FALSE(q->CompleteTask(*t0, "again"));  // done: not a second time
+  // d/1's worker goes silent: an hour old heartbeat by the database's clock.
+  db_->Query("UPDATE gaintune_tasks SET heartbeat_at = now() - interval '1 hour' WHERE key = 'd/1'");
+  const auto lines = q->Reap(30, 3);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_NE(lines[0].find("task d/1 re-queued"), std::string::npos) << lines[0];
+  EXPECT_FALSE(q->Heartbeat(*t1));  // no longer its claimant's
+  EXPECT_FALSE(q->CompleteTask(*t1, "late"));
+  const auto again = q->ClaimTask();
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->key, "d/1");
+  EXPECT_EQ(again->attempts, 2);
+  EXPECT_TRUE(q->CompleteTask(*again, "r1"));
+  EXPECT_EQ(q->TaskResults(id), (std::map<std::string, std::string>{{"d/0", "r0"}, {"d/1", "r1"}}));
+  const auto assemble = q->ClaimTask();
+  ASSERT_TRUE(assemble);
+  EXPECT_EQ(assemble->key, kAssembleTask);
+  ASSERT_TRUE(q->FinishAssembly(*assemble, {{"result.json", "{}"}}, JobState::kSucceeded, "", "result.json"));
+  EXPECT_FALSE(q->FinishAssembly(*assemble, {}, JobState::kFailed, "x", ""));
+  EXPECT_EQ(store->GetJob(id)->state, JobState::kSucceeded);
+  EXPECT_EQ(store->ListArtifacts(id).size(), 1u);
+  for (const auto& t : q->ListTasks(id)) {
+    EXPECT_EQ(t.state, "done") << t.key;
+    EXPECT_EQ(t.completions, 1) << t.key;
+  }
+
+  // A task lost max_attempts times fails its job, naming the task.
+  const std::string id2 = store->CreateJob(MakeJob("lost"), nullptr).id;
+  ASSERT_TRUE(store->ClaimNextQueued().has_value());
+  ASSERT_TRUE(q->SplitJob(id2, {"d/0"}));
+  for (int attempt = 1; attempt <= 2; ++attempt) {
+    const auto t = q->ClaimTask();
+    ASSERT_TRUE(t);
+    EXPECT_EQ(t->attempts, attempt);
+    db_->Query("UPDATE gaintune_tasks SET heartbeat_at = now() - interval '1 hour' WHERE job_id = '" + id2 + "'");
+    q->Reap(30, 2);
+  }
+  const auto failed = store->GetJob(id2);
+  EXPECT_EQ(failed->state, JobState::kFailed);
+  EXPECT_NE(failed->error.find("task d/0"), std::string::npos) << failed->error;
+  EXPECT_FALSE(q->ClaimTask().has_value());
+
+  // A cancel request: the heartbeat says stop, and the job ends once no task runs.
+  const std::string id3 = store->CreateJob(MakeJob("cancel"), nullptr).id;
+  ASSERT_TRUE(store->ClaimNextQueued().has_value());
+  ASSERT_TRUE(q->SplitJob(id3, {"d/0", "d/1"}));
+  const auto c0 = q->ClaimTask();
+  ASSERT_TRUE(c0);
+  EXPECT_TRUE(q->RequestCancel(id3));
+  EXPECT_FALSE(q->Heartbeat(*c0));
+  EXPECT_FALSE(q->ClaimTask().has_value());  // nothing of a cancelled job is handed out
+  q->Reap(30, 3);
+  EXPECT_EQ(store->GetJob(id3)->state, JobState::kRunning);  // d/0 still runs
+  q->ReleaseTask(*c0);
+  q->Reap(30, 3);
+  EXPECT_EQ(store->GetJob(id3)->state, JobState::kCancelled);
+  EXPECT_FALSE(q->RequestCancel(id3));
 }
 
 TEST_F(PostgresStore, AClaimStampsTheWorkerAndTheDatabaseClock) {

@@ -17,6 +17,9 @@ struct ServerOptions {
   // connection URI "postgresql://user@host:port/db?..." (a database that several machines share).
   std::string store;
   int workers = 0;                         // jobs run at once; 0 = the machine's cores
+  // false: a front end only (accepts, shows and cancels jobs; `gaintune worker` processes on the
+  // same PostgreSQL store run them).
+  bool run_jobs = true;
   std::string token_file;                  // bearer token (first line); "" = no auth (loopback only)
   std::size_t max_body_bytes = 8u << 20;   // request body limit [bytes] (413 beyond)
   std::size_t max_header_bytes = 16u << 10;  // request header limit [bytes] (431 beyond)

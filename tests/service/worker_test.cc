@@ -1,0 +1,261 @@
+// gaintune worker processes on a shared PostgreSQL store (issue 13), as real processes on a real
+// server (the throw-away cluster of tests/store/pg_cluster.sh that GAINTUNE_TEST_POSTGRES_URI
+// names): a 16-start tuning job spread over three workers, one killed with SIGKILL in the middle
+// of a task, ends with every task completed exactly once and the one-process result; a
+// PostgreSQL restart in the middle of a job; two front ends on one database.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fstream>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "service/service_harness.h"
+#include "test_util.h"
+
+namespace gaintune::testing {
+namespace {
+
+using json = nlohmann::json;
+
+// A child process with its output collected (a worker).
+class Child {
+ public:
+  explicit Child(std::vector<std::string> args) {
+    int fds[2];
+    if (pipe(fds) != 0) throw std::runtime_error("pipe");
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(fds[1], STDERR_FILENO);
+      dup2(fds[1], STDOUT_FILENO);
+      close(fds[0]);
+      close(fds[1]);
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    close(fds[1]);
+    fd_ = fds[0];
+    reader_ = std::thread([this]() {
+      char buf[4096];
+      for (;;) {
+        const ssize_t n = read(fd_, buf, sizeof buf);
+        if (n <= 0) break;
+        std::lock_guard<std::mutex> lock(m_);
+        log_.append(buf, static_cast<size_t>(n));
+      }
+    });
+  }
+  ~Child() {
+    Signal(SIGKILL);
+    if (reader_.joinable()) reader_.join();
+    close(fd_);
+    for (const char* marker : {"WARNING: ThreadSanitizer", "ERROR: AddressSanitizer", "runtime error:"})
+      if (log_.find(marker) != std::string::npos) ADD_FAILURE() << "a worker reported \"" << marker << "\":\n" << log_;
+  }
+  pid_t pid() const { return pid_; }
+  int Signal(int sig) {
+    if (pid_ <= 0) return -1;
+    kill(pid_, sig);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    pid_ = -1;
+    if (reader_.joinable()) reader_.join();
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  std::string Log() {
+    std::lock_guard<std::mutex> lock(m_);
+    return log_;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int fd_ = -1;
+  std::thread reader_;
+  std::mutex m_;
+  std::string log_;
+};
+
+// A fresh database on the test cluster, dropped at the end.
+struct Database {
+  std::string admin, uri, name;
+  bool ok = false;
+  Database() {
+    const char* base = std::getenv("GAINTUNE_TEST_POSTGRES_URI");
+    if (!base || !*base) return;
+    admin = base;
+    std::random_device rd;
+    name = "gt_worker_" + std::to_string(rd()) + std::to_string(rd());
+    uri = admin.substr(0, admin.rfind('/') + 1) + name;
+    ok = RunCommand("psql '" + admin + "' -v ON_ERROR_STOP=1 -qc 'CREATE DATABASE " + name + "'").code == 0;
+  }
+  ~Database() {
+    if (ok) RunCommand("psql '" + admin + "' -qc 'DROP DATABASE " + name + " WITH (FORCE)'");
+  }
+  // One value of a query (psql -At).
+  std::string Query(const std::string& sql) const {
+    auto r = RunCommand("psql '" + uri + "' -At -v ON_ERROR_STOP=1 -c \"" + sql + "\"");
+    while (!r.text.empty() && (r.text.back() == '\n' || r.text.back() == '\r')) r.text.pop_back();
+    return r.text;
+  }
+};
+
+std::unique_ptr<Child> StartWorker(const std::string& uri, double grace_s = 2) {
+  return std::make_unique<Child>(std::vector<std::string>{std::string(GAINTUNE_CLI), "worker", "--store", uri,
+                                                          "--grace", std::to_string(grace_s)});
+}
+
+// 16 ISRES starts on the tracking problem, each about half a second.
+json SixteenStarts() {
+  json p = TrackingProblem();
+  p["simulation"]["cross_check"] = false;
+  p["designs"].push_back({{"name", "isres"}, {"method", "tune"}, {"algorithm", "GN_ISRES"}, {"start", "given"},
+                          {"start_K", {{0.5, 2.0}}}, {"max_evaluations", 16 * 2500}, {"starts", 16}, {"seed", 11}});
+  return p;
+}
+
+std::string Submit(int port, const json& problem) {
+  const Http h = Request(port, "POST", "/api/v1/jobs", json{{"problem", problem}}.dump());
+  if (h.status != 201) throw std::runtime_error("POST: " + std::to_string(h.status) + " " + h.body);
+  return h.Json()["id"];
+}
+
+// result.json without what may differ between two runs: provenance, wall times, and the problem
+// file's name and hash (the service's copy of the problem is its JSON, not the file's bytes).
+json Comparable(json j) {
+  if (j.is_object()) {
+    json out = json::object();
+    for (auto it = j.begin(); it != j.end(); ++it)
+      if (it.key() != "provenance" && it.key() != "file" && it.key() != "sha256" &&
+          it.key().find("wall") == std::string::npos)
+        out[it.key()] = Comparable(it.value());
+    return out;
+  }
+  if (j.is_array()) {
+    json out = json::array();
+    for (const auto& x : j) out.push_back(Comparable(x));
+    return out;
+  }
+  return j;
+}
+
+json OneProcessResult(const json& problem, const std::string& dir) {
+  std::ofstream(dir + "/problem.json") << problem.dump(1);
+  const auto r = RunCommand(std::string(GAINTUNE_CLI) + " tune " + dir + "/problem.json --quiet --out " + dir + "/one");
+  if (r.code != 0) throw std::runtime_error(r.text);
+  std::ifstream in(dir + "/one/result.json");
+  return json::parse(in);
+}
+
+TEST(Workers, AKilledWorkersTaskIsRunAgainAndTheResultIsTheOneProcessResult) {
+  Database db;
+  if (!db.ok) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set (eval \"$(bash tests/store/pg_cluster.sh start)\")";
+  TempDir dir;
+  ServerProcess front(dir.path + "/front", {"--store", db.uri, "--front-end"});
+  const json problem = SixteenStarts();
+  const std::string id = Submit(front.port(), problem);
+  std::vector<std::unique_ptr<Child>> workers;
+  for (int i = 0; i < 3; ++i) workers.push_back(StartWorker(db.uri));
+  // The first worker, killed while it holds a task.
+  const std::string victim = std::to_string(workers[0]->pid());
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  std::string held;
+  while (held.empty() && std::chrono::steady_clock::now() < deadline) {
+    held = db.Query("SELECT key FROM gaintune_tasks WHERE state = 'running' AND key <> 'assemble' AND worker LIKE '%:" +
+                    victim + "' LIMIT 1");
+    if (held.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_FALSE(held.empty()) << workers[0]->Log();
+  workers[0]->Signal(SIGKILL);
+  const json job = WaitFinished(front.port(), id, 180);
+  ASSERT_EQ(job["status"], "succeeded") << job.dump() << workers[1]->Log() << workers[2]->Log();
+  // Every task completed exactly once; the killed one was claimed again.
+  EXPECT_EQ(db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "'"), "17");
+  EXPECT_EQ(db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND state = 'done' AND completions = 1"),
+            "17");
+  EXPECT_EQ(db.Query("SELECT attempts FROM gaintune_tasks WHERE job_id = '" + id + "' AND key = '" + held + "'"), "2");
+  // Both live workers did some of the work.
+  for (int i = 1; i < 3; ++i)
+    EXPECT_NE(db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND worker LIKE '%:" +
+                       std::to_string(workers[i]->pid()) + "'"),
+              "0");
+  const Http r = Request(front.port(), "GET", "/api/v1/jobs/" + id + "/result");
+  ASSERT_EQ(r.status, 200);
+  const json distributed = r.Json();
+  const json one = OneProcessResult(problem, dir.path);
+  EXPECT_EQ(Comparable(distributed).dump(1), Comparable(one).dump(1));
+  EXPECT_NE(distributed["designs"].back()["tuning"]["status"].get<std::string>().find("(last of 16 starts)"),
+            std::string::npos);
+}
+
+TEST(Workers, AJobSurvivesAPostgresRestart) {
+  Database db;
+  if (!db.ok) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set";
+  const char* dir_env = std::getenv("GAINTUNE_TEST_POSTGRES_DIR");
+  if (!dir_env || !*dir_env) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_DIR is not set";
+  TempDir dir;
+  const json problem = SixteenStarts();
+  std::string id;
+  {
+    ServerProcess front(dir.path + "/front", {"--store", db.uri, "--front-end"});
+    id = Submit(front.port(), problem);
+  }
+  auto w1 = StartWorker(db.uri, 5), w2 = StartWorker(db.uri, 5);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND state = 'done'") == "0" &&
+         std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  const std::string src = GAINTUNE_SOURCE_DIR;
+  const auto restart = RunCommand("bash " + src + "/tests/store/pg_cluster.sh restart '" + dir_env + "' 7");
+  ASSERT_EQ(restart.code, 0) << restart.text;
+  ServerProcess front(dir.path + "/front2", {"--store", db.uri, "--front-end"});
+  const json job = WaitFinished(front.port(), id, 180);
+  ASSERT_EQ(job["status"], "succeeded") << job.dump() << w1->Log() << w2->Log();
+  // The outage (7 s: longer than the store's own reconnect budget of about 5 s) was seen by the
+  // workers (a store call gave up on its connection) and outlived.
+  EXPECT_NE((w1->Log() + w2->Log()).find("was lost"), std::string::npos) << w1->Log() << w2->Log();
+  EXPECT_EQ(db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND completions = 1"), "17");
+  EXPECT_EQ(Comparable(Request(front.port(), "GET", "/api/v1/jobs/" + id + "/result").Json()).dump(1),
+            Comparable(OneProcessResult(problem, dir.path)).dump(1));
+}
+
+TEST(Workers, AJobSubmittedToOneFrontEndIsSeenAndCancelledThroughAnother) {
+  Database db;
+  if (!db.ok) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set";
+  TempDir dir;
+  ServerProcess a(dir.path + "/a", {"--store", db.uri, "--front-end"});
+  ServerProcess b(dir.path + "/b", {"--store", db.uri, "--front-end"});
+  json problem = SixteenStarts();
+  problem["designs"].back()["max_evaluations"] = 16 * 60000;  // minutes: it must be cancelled
+  const std::string id = Submit(a.port(), problem);
+  EXPECT_EQ(Request(b.port(), "GET", "/api/v1/jobs/" + id).Json()["status"], "queued");
+  auto w = StartWorker(db.uri);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND state = 'running'") == "0" &&
+         std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(Request(b.port(), "GET", "/api/v1/jobs/" + id).Json()["status"], "running");
+  EXPECT_EQ(Request(b.port(), "POST", "/api/v1/jobs/" + id + "/cancel").status, 202);
+  const json job = WaitFinished(a.port(), id, 60);
+  EXPECT_EQ(job["status"], "cancelled") << job.dump() << w->Log();
+  EXPECT_EQ(db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND state = 'running'"), "0");
+  // The worker is free again: a small job submitted now runs.
+  json small = TrackingProblem();
+  small["designs"].push_back({{"name", "cobyla"}, {"method", "tune"}, {"algorithm", "LN_COBYLA"}, {"start", "given"},
+                              {"start_K", {{0.5, 2.0}}}, {"max_evaluations", 100}});
+  const std::string next = Submit(b.port(), small);
+  EXPECT_EQ(WaitFinished(a.port(), next, 60)["status"], "succeeded") << w->Log();
+}
+
+}  // namespace
+}  // namespace gaintune::testing
