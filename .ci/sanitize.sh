@@ -7,6 +7,7 @@
 # Usage: .ci/sanitize.sh   (Debian packages clang-14 libclang-rt-14-dev besides the project's own)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+export GAINTUNE_TEST_INSTRUMENTED=1
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:${ASAN_OPTIONS:-}"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:${UBSAN_OPTIONS:-}"
 # -O1: a third of the compile time of -O2 with Eigen, and the sanitizers see the same code paths.

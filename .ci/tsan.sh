@@ -7,6 +7,7 @@
 # Usage: .ci/tsan.sh   (Debian packages clang-14 libclang-rt-14-dev besides the project's own)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+export GAINTUNE_TEST_INSTRUMENTED=1
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:${TSAN_OPTIONS:-}"
 CC=clang-14 CXX=clang++-14 cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" \
   -DCMAKE_C_FLAGS_DEBUG="-O1 -g1" -DGAINTUNE_TSAN=ON -DGAINTUNE_TEST_SET=service -DGAINTUNE_BUILD_BENCH=OFF

@@ -115,12 +115,16 @@ std::unique_ptr<Child> StartWorker(const std::string& uri, double grace_s = 2) {
                                                           "--grace", std::to_string(grace_s)});
 }
 
-// 16 ISRES starts on the tracking problem, each about half a second.
+// Evaluations per start: about 0.4 s of work each in a release build; an instrumented build
+// (.ci/sanitize.sh, .ci/tsan.sh set GAINTUNE_TEST_INSTRUMENTED) is 3 to 10 times slower.
+long PerStart() { return std::getenv("GAINTUNE_TEST_INSTRUMENTED") ? 400 : 2500; }
+
+// 16 ISRES starts on the tracking problem.
 json SixteenStarts() {
   json p = TrackingProblem();
   p["simulation"]["cross_check"] = false;
   p["designs"].push_back({{"name", "isres"}, {"method", "tune"}, {"algorithm", "GN_ISRES"}, {"start", "given"},
-                          {"start_K", {{0.5, 2.0}}}, {"max_evaluations", 16 * 2500}, {"starts", 16}, {"seed", 11}});
+                          {"start_K", {{0.5, 2.0}}}, {"max_evaluations", 16 * PerStart()}, {"starts", 16}, {"seed", 11}});
   return p;
 }
 
