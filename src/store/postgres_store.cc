@@ -495,6 +495,7 @@ class PostgresStore : public Store, public TaskQueue {
                                         Param::Text(job.progress_json)});
         if (PQntuples(r.get()) == 1) {
           if (created) *created = true;
+          c.Exec("NOTIFY gaintune_tasks");  // idle workers wake (at commit)
           return ReadJob(r.get(), 0);
         }
         Result e = c.Exec(get.c_str(), {Param::Text(job.idempotency_key)});
@@ -664,6 +665,7 @@ class PostgresStore : public Store, public TaskQueue {
       c.Exec("UPDATE gaintune_jobs SET state = 'queued', worker = NULL, heartbeat_at = NULL "
              "WHERE id = $1 AND state = 'running'",
              {Param::Text(id)});
+      c.Exec("NOTIFY gaintune_tasks");
       return 0;
     });
   }
@@ -678,6 +680,7 @@ class PostgresStore : public Store, public TaskQueue {
                         "FROM l WHERE j.seq = l.seq RETURNING j.id, j.seq) SELECT id FROM r ORDER BY seq");
       std::vector<std::string> ids;
       for (int i = 0; i < PQntuples(r.get()); ++i) ids.push_back(Text(r.get(), i, 0));
+      if (!ids.empty()) c.Exec("NOTIFY gaintune_tasks");
       return ids;
     });
   }

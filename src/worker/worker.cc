@@ -189,12 +189,16 @@ class Worker {
       std::atomic<bool>& done;
       std::condition_variable& cv;
       std::thread& th;
+      std::mutex& m;
       ~Join() {
-        done = true;
+        {
+          std::lock_guard<std::mutex> lock(m);  // the beat thread is waiting or sees `done` first
+          done = true;
+        }
         cv.notify_all();
         th.join();
       }
-    } join{done, cv, beat};
+    } join{done, cv, beat, m};
 
     Scratch scratch;
     service::JobRequest rq;
