@@ -72,24 +72,65 @@ void MethodBenchOptions::Validate() const {
   if (!(max_wall_time_s > 0)) throw std::invalid_argument("MethodBenchOptions::max_wall_time_s must be > 0");
 }
 
+namespace {
+
+TuneSpec RunSpec(const MethodBenchOptions& options, const std::string& start, const BenchRun& run) {
+  TuneSpec spec;
+  spec.algorithm = std::string(ToString(run.method));
+  spec.start = start;
+  spec.max_evaluations = options.budget;
+  spec.max_wall_time_s = options.max_wall_time_s;
+  spec.seed = run.seed;
+  return spec;
+}
+
+}  // namespace
+
+std::vector<BenchRun> BenchRuns(const MethodBenchOptions& options) {
+  std::vector<Algorithm> methods = options.methods;
+  if (methods.empty()) methods = AllAlgorithms();
+  std::vector<BenchRun> runs;
+  for (const auto& m : methods) {
+    const int seeds = Traits(m).stochastic ? options.seeds : 1;
+    for (int s = 1; s <= seeds; ++s) runs.push_back({m, static_cast<std::uint64_t>(s)});
+  }
+  return runs;
+}
+
+std::string BenchRunKey(const BenchRun& run) { return std::string(ToString(run.method)) + "/" + std::to_string(run.seed); }
+
+std::string BenchStartDesign(const Problem& pr, const MethodBenchOptions& options) {
+  std::string name = options.start;
+  if (name.empty()) {
+    for (const auto& d : pr.designs)
+      if (d.tune && d.tune->start != "given") {
+        name = d.tune->start;
+        break;
+      }
+    if (name.empty() && pr.FindDesign("lqr")) name = "lqr";
+  }
+  const DesignSpec* start = pr.FindDesign(name);
+  if (!start || start->method == DesignMethod::kTune)
+    throw std::invalid_argument("bench: start design '" + name + "' must be a closed-form design of the problem");
+  return name;
+}
+
+tune::TuneResult RunBenchRun(const Problem& pr, const MethodBenchOptions& options, const BenchRun& run,
+                             const tune::ProgressFn& progress, const std::atomic<bool>* stop) {
+  options.Validate();
+  const std::string start = BenchStartDesign(pr, options);
+  const Eigen::MatrixXd K0 = ComputeDesign(pr, *pr.FindDesign(start)).K;
+  tune::Objective fresh(pr);  // evaluation counters start at zero for every run
+  return tune::RunTuner(fresh, RunSpec(options, start, run), K0, progress, stop);
+}
+
 MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& options) {
   options.Validate();
   if (pr.requirements.objective.empty())
     throw std::invalid_argument("bench: problem '" + pr.name + "' has no requirements/objective to compare methods on");
   MethodBenchResult out;
-  out.start_design = options.start;
-  if (out.start_design.empty()) {
-    for (const auto& d : pr.designs)
-      if (d.tune && d.tune->start != "given") {
-        out.start_design = d.tune->start;
-        break;
-      }
-    if (out.start_design.empty() && pr.FindDesign("lqr")) out.start_design = "lqr";
-  }
-  const DesignSpec* start = pr.FindDesign(out.start_design);
-  if (!start || start->method == DesignMethod::kTune)
-    throw std::invalid_argument("bench: start design '" + out.start_design + "' must be a closed-form design of the problem");
-  out.start_K = ComputeDesign(pr, *start).K;
+  out.start_design = BenchStartDesign(pr, options);
+  out.start_K = ComputeDesign(pr, *pr.FindDesign(out.start_design)).K;
 
   std::vector<Algorithm> methods = options.methods;
   if (methods.empty()) methods = AllAlgorithms();
@@ -99,31 +140,27 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
   for (const auto& d : pr.designs)
     if (d.method != DesignMethod::kTune) out.references.push_back({d.name, d.method, objective.Evaluate(ComputeDesign(pr, d).K)});
 
-  for (const auto& m : methods) {
-    const int seeds = Traits(m).stochastic ? options.seeds : 1;
-    for (int s = 1; s <= seeds; ++s) {
-      TuneSpec spec;
-      spec.algorithm = std::string(ToString(m));
-      spec.start = out.start_design;
-      spec.max_evaluations = options.budget;
-      spec.max_wall_time_s = options.max_wall_time_s;
-      spec.seed = static_cast<std::uint64_t>(s);
-      tune::Objective fresh(pr);  // evaluation counters start at zero for every run
-      MethodRun run;
-      run.method = m;
-      run.seed = spec.seed;
+  for (const BenchRun& b : BenchRuns(options)) {
+    MethodRun run;
+    run.method = b.method;
+    run.seed = b.seed;
+    const auto done = options.done.find(BenchRunKey(b));
+    if (done != options.done.end()) {
+      run.result = done->second;
+    } else {
       tune::ProgressFn progress;
-      if (options.progress) progress = [&](const tune::TuneResult& r) { options.progress(m, spec.seed, r); };
-      run.result = tune::RunTuner(fresh, spec, out.start_K, progress, options.stop);
+      if (options.progress) progress = [&](const tune::TuneResult& r) { options.progress(b.method, b.seed, r); };
+      tune::Objective fresh(pr);  // evaluation counters start at zero for every run
+      run.result = tune::RunTuner(fresh, RunSpec(options, out.start_design, b), out.start_K, progress, options.stop);
       if (options.stop && options.stop->load())
         throw std::invalid_argument("bench: stopped before the runs were complete");
-      run.settling_time_s = TermValue(pr, run.result.value, Metric::kSettlingTime);
-      run.rebound_percent = TermValue(pr, run.result.value, Metric::kReboundPercent);
-      run.comfort_aw = TermValue(pr, run.result.value, Metric::kStationaryComfortAw);
-      if (!std::isfinite(run.comfort_aw)) run.comfort_aw = TermValue(pr, run.result.value, Metric::kComfortAw);
-      if (run.result.value.stable) AnswerMetrics(pr, run.result.K, &run);
-      out.runs.push_back(std::move(run));
     }
+    run.settling_time_s = TermValue(pr, run.result.value, Metric::kSettlingTime);
+    run.rebound_percent = TermValue(pr, run.result.value, Metric::kReboundPercent);
+    run.comfort_aw = TermValue(pr, run.result.value, Metric::kStationaryComfortAw);
+    if (!std::isfinite(run.comfort_aw)) run.comfort_aw = TermValue(pr, run.result.value, Metric::kComfortAw);
+    if (run.result.value.stable) AnswerMetrics(pr, run.result.K, &run);
+    out.runs.push_back(std::move(run));
   }
   for (const auto& r : out.runs)
     if (r.result.feasible && (!std::isfinite(out.best_objective) || r.result.value.objective < out.best_objective))

@@ -452,11 +452,19 @@ bench::MethodBenchOptions BenchOptions(const Problem& pr, const JobSpec& spec) {
   o.seeds = b.seeds;
   o.budget = b.budget;
   o.start = b.start;
+  try {
+    bench::BenchStartDesign(pr, o);  // the default start must exist too
+  } catch (const std::invalid_argument& e) {
+    throw JobInputError((pr.source_path.empty() ? "" : pr.source_path + ": ") + e.what() +
+                            " (name one with the bench's start option)",
+                        "/options/start");
+  }
   return o;
 }
 
 void RunBench(Context& c, bench::MethodBenchOptions o) {
   const auto& b = c.spec.bench;
+  o.done = c.spec.bench_runs;
   std::string current;
   o.progress = [&](Algorithm m, std::uint64_t seed, const tune::TuneResult& r) {
     const std::string name = std::string(ToString(m)) + " seed " + std::to_string(seed);
@@ -637,6 +645,18 @@ int TaskStarts(const TuneSpec& t) {
 
 std::vector<Task> PlanTasks(const Problem& pr, const JobSpec& spec) {
   std::vector<Task> tasks;
+  if (spec.kind == JobKind::kBench) {
+    const bench::MethodBenchOptions o = BenchOptions(pr, spec);
+    for (const auto& run : bench::BenchRuns(o)) {
+      if (spec.bench_runs.count(bench::BenchRunKey(run))) continue;
+      Task t;
+      t.kind = TaskKind::kBenchRun;
+      t.method = run.method;
+      t.seed = run.seed;
+      tasks.push_back(t);
+    }
+    return tasks;
+  }
   if (spec.kind != JobKind::kTune) return tasks;
   std::vector<std::string> notes;
   const TunePlan plan = PlanTune(pr, spec, &notes);  // the job's checks, as RunJob makes them
@@ -647,11 +667,52 @@ std::vector<Task> PlanTasks(const Problem& pr, const JobSpec& spec) {
   return tasks;
 }
 
-std::string TaskKey(const Task& t) { return t.design + "/" + std::to_string(t.start); }
+std::string TaskKey(const Task& t) {
+  if (t.kind == TaskKind::kBenchRun) return "bench/" + bench::BenchRunKey({t.method, t.seed});
+  return t.design + "/" + std::to_string(t.start);
+}
+
+std::optional<Task> ParseTaskKey(const std::string& key) {
+  auto number = [](const std::string& s, unsigned long long* v) {
+    if (s.empty() || s.size() > 19 || s.find_first_not_of("0123456789") != std::string::npos) return false;
+    *v = std::stoull(s);
+    return true;
+  };
+  const auto last = key.rfind('/');
+  if (last == std::string::npos || last == 0) return std::nullopt;
+  unsigned long long n = 0;
+  if (!number(key.substr(last + 1), &n)) return std::nullopt;
+  Task t;
+  const auto first = key.find('/');
+  if (key.rfind("bench/", 0) == 0 && first != last) {
+    const auto method = TryParse<Algorithm>(key.substr(first + 1, last - first - 1));
+    if (!method || n < 1) return std::nullopt;
+    t.kind = TaskKind::kBenchRun;
+    t.method = *method;
+    t.seed = n;
+    return t;
+  }
+  if (n > 100000) return std::nullopt;
+  t.design = key.substr(0, last);
+  t.start = static_cast<int>(n);
+  return t;
+}
 
 tune::TuneResult RunTask(const Problem& pr, const JobSpec& spec, const Task& task, const ProgressSink& progress,
                          const CancellationToken& cancel) {
-  if (spec.kind != JobKind::kTune) throw JobInputError("task " + TaskKey(task) + ": only tune jobs have tasks");
+  if (task.kind == TaskKind::kBenchRun) {
+    if (spec.kind != JobKind::kBench) throw JobInputError("task " + TaskKey(task) + ": only bench jobs have bench runs");
+    const bench::MethodBenchOptions o = BenchOptions(pr, spec);
+    Emitter emit(progress);
+    const std::string name = std::string(ToString(task.method)) + " seed " + std::to_string(task.seed);
+    const tune::ProgressFn report = [&](const tune::TuneResult& r) { emit.Progress(name, r, o.budget); };
+    try {
+      return bench::RunBenchRun(pr, o, {task.method, task.seed}, report, cancel.flag());
+    } catch (const std::invalid_argument& e) {
+      throw JobInputError(pr.source_path + ": " + e.what());
+    }
+  }
+  if (spec.kind != JobKind::kTune) throw JobInputError("task " + TaskKey(task) + ": only tune jobs have tuner starts");
   const DesignSpec* d = pr.FindDesign(task.design);
   if (!d || d->method != DesignMethod::kTune)
     throw JobInputError("task " + TaskKey(task) + ": " + task.design + " is not a tuner design of the problem");

@@ -9,6 +9,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -219,11 +220,11 @@ class Worker {
       RunAssembly(t, rq, token, lost, progress, t0);
       return;
     }
-    const auto slash = t.key.rfind('/');
-    job::Task task{t.key.substr(0, slash), std::atoi(t.key.c_str() + slash + 1)};
     tune::TuneResult r;
     try {
-      r = job::RunTask(rq.problem, rq.spec, task, progress, token);
+      const std::optional<job::Task> task = job::ParseTaskKey(t.key);
+      if (!task) throw std::runtime_error("not a task this gaintune knows");
+      r = job::RunTask(rq.problem, rq.spec, *task, progress, token);
     } catch (const std::exception& e) {
       Event(t.job_id, {{"kind", "job_failed"}, {"status", "failed"}, {"message", "task " + t.key + ": " + e.what()}});
       store_->FinishJob(t.job_id, store::JobState::kFailed, "task " + t.key + ": " + e.what(), "");
@@ -253,14 +254,17 @@ class Worker {
     std::string error;
     try {
       for (const auto& [key, text] : queue_->TaskResults(t.job_id)) {
-        const auto slash = key.rfind('/');
-        const std::string design = key.substr(0, slash);
-        const int start = std::atoi(key.c_str() + slash + 1);
-        const DesignSpec* d = rq.problem.FindDesign(design);
+        const std::optional<job::Task> task = job::ParseTaskKey(key);
+        if (!task) throw std::runtime_error("task " + key + " is not a task this gaintune knows");
+        if (task->kind == job::TaskKind::kBenchRun) {
+          spec.bench_runs[key.substr(key.find('/') + 1)] = job::TuneResultFromJson(text);
+          continue;
+        }
+        const DesignSpec* d = rq.problem.FindDesign(task->design);
         if (!d || !d->tune) throw std::runtime_error("task " + key + " is not a tuner start of the problem");
-        auto& parts = spec.tuned_starts[design];
+        auto& parts = spec.tuned_starts[task->design];
         parts.resize(static_cast<size_t>(job::TaskStarts(*d->tune)));
-        parts.at(static_cast<size_t>(start)) = job::TuneResultFromJson(text);
+        parts.at(static_cast<size_t>(task->start)) = job::TuneResultFromJson(text);
       }
     } catch (const std::exception& e) {
       error = e.what();

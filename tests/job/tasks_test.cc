@@ -104,6 +104,49 @@ TEST(Tasks, ATuneJobIsItsStartsRunAnywhereAndAssembled) {
   EXPECT_EQ(checked, 3);
 }
 
+// A bench job's runs as tasks: the assembled bench.json is the one-process bench's.
+TEST(Tasks, ABenchJobIsItsRunsRunAnywhereAndAssembled) {
+  const Problem p = ThreeTuners();
+  JobSpec spec;
+  spec.kind = JobKind::kBench;
+  spec.bench.methods = {Algorithm::kLnCobyla, Algorithm::kGnIsres};
+  spec.bench.seeds = 2;
+  spec.bench.budget = 60;
+  spec.bench.micro = false;
+  const std::vector<Task> tasks = PlanTasks(p, spec);
+  ASSERT_EQ(tasks.size(), 3u);  // COBYLA is deterministic: one seed; ISRES: two
+  EXPECT_EQ(TaskKey(tasks[0]), "bench/LN_COBYLA/1");
+  EXPECT_EQ(TaskKey(tasks[2]), "bench/GN_ISRES/2");
+  io::MemorySink one;
+  const JobResult whole = RunJob(p, spec, one);
+  ASSERT_EQ(whole.status, JobStatus::kSucceeded) << whole.message;
+  JobSpec assemble = spec;
+  for (auto it = tasks.rbegin(); it != tasks.rend(); ++it) {
+    const std::string key = TaskKey(*it);
+    const auto parsed = ParseTaskKey(key);
+    ASSERT_TRUE(parsed);
+    EXPECT_EQ(TaskKey(*parsed), key);
+    assemble.bench_runs[key.substr(6)] = TuneResultFromJson(TuneResultToJson(RunTask(p, spec, *parsed, {}, {})));
+  }
+  EXPECT_TRUE(PlanTasks(p, assemble).empty());
+  io::MemorySink many;
+  const JobResult assembled = RunJob(p, assemble, many);
+  ASSERT_EQ(assembled.status, JobStatus::kSucceeded) << assembled.message;
+  EXPECT_EQ(Stable(Json::parse(many.files().at("bench.json"))).dump(1),
+            Stable(Json::parse(one.files().at("bench.json"))).dump(1));
+}
+
+TEST(Tasks, TaskKeysNameTheirTasksAndNothingElse) {
+  for (const std::string key : {"cobyla/0", "a/b/12", "bench/GN_ISRES/3", "bench/7"}) {
+    const auto t = ParseTaskKey(key);
+    ASSERT_TRUE(t) << key;
+    EXPECT_EQ(TaskKey(*t), key);
+  }
+  EXPECT_EQ(ParseTaskKey("bench/7")->design, "bench");  // a design named bench, start 7
+  for (const std::string key : {"", "x", "x/", "/3", "x/-1", "x/1e3", "bench/NOPE/1", "bench/GN_ISRES/0", "x/99999999999999999999"})
+    EXPECT_FALSE(ParseTaskKey(key)) << key;
+}
+
 TEST(Tasks, ATaskResultRoundTripsEveryBitAndUndefinedMetrics) {
   tune::TuneResult r;
   r.algorithm = "AUGLAG(LN_BOBYQA)";

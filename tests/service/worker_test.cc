@@ -202,6 +202,39 @@ TEST(Workers, AKilledWorkersTaskIsRunAgainAndTheResultIsTheOneProcessResult) {
             std::string::npos);
 }
 
+// A bench job: each method x seed is a task; bench.json is the one-process bench's.
+TEST(Workers, ABenchJobsRunsAreTasksAndItsResultIsTheOneProcessBench) {
+  Database db;
+  if (!db.ok) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set";
+  TempDir dir;
+  ServerProcess front(dir.path + "/front", {"--store", db.uri, "--front-end"});
+  json problem = TrackingProblem();
+  problem["simulation"]["cross_check"] = false;
+  problem["designs"].push_back({{"name", "cobyla"}, {"method", "tune"}, {"algorithm", "LN_COBYLA"}, {"start", "given"},
+                                {"start_K", {{0.5, 2.0}}}, {"max_evaluations", 100}});
+  const json options = {{"methods", {"LN_COBYLA", "GN_ISRES", "LN_SBPLX"}}, {"seeds", 3}, {"budget", 150}, {"micro", false}, {"start", "start"}};
+  const Http h = Request(front.port(), "POST", "/api/v1/jobs",
+                         json{{"problem", problem}, {"command", "bench"}, {"options", options}}.dump());
+  ASSERT_EQ(h.status, 201) << h.body;
+  const std::string id = h.Json()["id"];
+  auto w1 = StartWorker(db.uri), w2 = StartWorker(db.uri);
+  const json job = WaitFinished(front.port(), id, 120);
+  ASSERT_EQ(job["status"], "succeeded") << job.dump() << w1->Log() << w2->Log();
+  // COBYLA and SBPLX: one run each; ISRES: three seeds; and the assembly.
+  EXPECT_EQ(db.Query("SELECT string_agg(key, ',' ORDER BY ord) FROM gaintune_tasks WHERE job_id = '" + id + "'"),
+            "bench/LN_COBYLA/1,bench/GN_ISRES/1,bench/GN_ISRES/2,bench/GN_ISRES/3,bench/LN_SBPLX/1,assemble");
+  std::ofstream(dir.path + "/problem.json") << problem.dump(1);
+  const auto r = RunCommand(std::string(GAINTUNE_CLI) + " bench " + dir.path +
+                            "/problem.json --methods LN_COBYLA GN_ISRES LN_SBPLX --seeds 3 --budget 150 --no-micro --start start --out " +
+                            dir.path + "/one");
+  ASSERT_EQ(r.code, 0) << r.text;
+  std::ifstream in(dir.path + "/one/bench.json");
+  const json one = json::parse(in);
+  const Http got = Request(front.port(), "GET", "/api/v1/jobs/" + id + "/result");
+  ASSERT_EQ(got.status, 200);
+  EXPECT_EQ(Comparable(got.Json()).dump(1), Comparable(one).dump(1));
+}
+
 TEST(Workers, AJobSurvivesAPostgresRestart) {
   Database db;
   if (!db.ok) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set";

@@ -3,6 +3,7 @@
 // rows. Results are data (bench.json, bench.md); nothing here asserts a speed.
 #pragma once
 
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -27,6 +28,10 @@ struct MethodBenchOptions {
   // Called after each evaluation of each run (method, seed, the run so far); may be empty.
   std::function<void(Algorithm, std::uint64_t, const tune::TuneResult&)> progress;
   const std::atomic<bool>* stop = nullptr;  // polled at every evaluation; ends the bench early
+  // Runs made elsewhere (tasks of a distributed job), by BenchRunKey: used instead of running
+  // them. A run is independent of the others (its own objective, start and seed), so the
+  // bench's result is the same wherever its runs were made.
+  std::map<std::string, tune::TuneResult> done;
   void Validate() const;
 };
 
@@ -70,6 +75,19 @@ struct MethodBenchResult {
 };
 
 MethodBenchResult RunMethodBench(const Problem& problem, const MethodBenchOptions& options);
+
+// The bench's runs one by one (for workers): every method, each stochastic one with seeds
+// 1..seeds, in RunMethodBench's order; the start design it resolves (throws std::invalid_argument
+// as RunMethodBench); one run on its own, exactly as RunMethodBench makes it.
+struct BenchRun {
+  Algorithm method = Algorithm::kLnCobyla;
+  std::uint64_t seed = 1;
+};
+std::vector<BenchRun> BenchRuns(const MethodBenchOptions& options);
+std::string BenchRunKey(const BenchRun& run);  // "<METHOD>/<seed>"
+std::string BenchStartDesign(const Problem& problem, const MethodBenchOptions& options);
+tune::TuneResult RunBenchRun(const Problem& problem, const MethodBenchOptions& options, const BenchRun& run,
+                             const tune::ProgressFn& progress = {}, const std::atomic<bool>* stop = nullptr);
 
 // Throws std::invalid_argument when the problem has no requirements or no usable start, and
 // when the run was stopped through options.stop (the runs so far are then not a benchmark).

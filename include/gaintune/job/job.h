@@ -113,6 +113,8 @@ struct JobSpec {
   // tasks (job/tasks.h); such a design is not tuned again but assembled from them
   // (tune::MergeStarts), so the job's result is the one-process result.
   std::map<std::string, std::vector<tune::TuneResult>> tuned_starts;
+  // bench: the results of runs made elsewhere (tasks), by bench::BenchRunKey ("METHOD/seed").
+  std::map<std::string, tune::TuneResult> bench_runs;
   BenchJobOptions bench;
   ExportJobOptions export_options;
 };

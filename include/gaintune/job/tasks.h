@@ -5,17 +5,21 @@
 // start's tune::TuneResult; RunJob with JobSpec::tuned_starts holding every start's result is the
 // final, assembling task: it merges the starts (tune::MergeStarts), evaluates every design and
 // writes the artifacts. Its result equals RunJob run in one process, bit for bit apart from wall
-// times (tested). Simulate, bench and export jobs have no tasks (PlanTasks is empty): one
-// process runs them whole.
+// times (tested). A bench job's tasks are its runs (bench::BenchRuns: every method, stochastic
+// ones with each seed), assembled through JobSpec::bench_runs. Simulate and export jobs have no
+// tasks (PlanTasks is empty): one process runs them whole.
 //
 // TuneResultToJson / TuneResultFromJson carry a task's result between processes exactly: every
 // double as the shortest decimal that reads back to the same bits, non-finite ones as strings.
 #pragma once
 
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "gaintune/core/problem.h"
+#include "gaintune/core/vocabulary.h"
 #include "gaintune/job/events.h"
 #include "gaintune/tune/result.h"
 
@@ -24,20 +28,28 @@ namespace gaintune::job {
 struct JobSpec;
 class CancellationToken;
 
+enum class TaskKind { kTunerStart, kBenchRun };
+
 struct Task {
-  std::string design;  // a tuner design of the problem
-  int start = 0;       // its start, 0 .. TaskStarts - 1
+  std::string design;  // kTunerStart: a tuner design of the problem
+  int start = 0;       // kTunerStart: its start, 0 .. TaskStarts - 1
+  TaskKind kind = TaskKind::kTunerStart;
+  Algorithm method = Algorithm::kLnCobyla;  // kBenchRun: the run's method
+  std::uint64_t seed = 1;                   // kBenchRun: and seed
 };
 
-// "<design>/<start>": the task's name in a store and in messages.
+// The task's name in a store and in messages: "<design>/<start>" or "bench/<METHOD>/<seed>".
 std::string TaskKey(const Task& task);
+// The task a TaskKey names; nullopt when it names none.
+std::optional<Task> ParseTaskKey(const std::string& key);
 
 // The starts a tuner design is split into: TuneSpec::starts (at least 1); the Ipopt tuner: 1.
 int TaskStarts(const TuneSpec& tune);
 
-// The tasks of a job: every start of every selected tuner design not resumed from a checkpoint
-// nor given in JobSpec::tuned_starts, in design then start order. Makes RunJob's input checks
-// (throws JobInputError as RunJob would). Empty for simulate, bench and export.
+// The tasks of a job: a tune job's every start of every selected tuner design not resumed from a
+// checkpoint nor given in JobSpec::tuned_starts, in design then start order; a bench job's runs
+// not given in JobSpec::bench_runs. Makes RunJob's input checks (throws JobInputError as RunJob
+// would). Empty for simulate and export.
 std::vector<Task> PlanTasks(const Problem& problem, const JobSpec& spec);
 
 // Runs one task. progress: tuner_progress events of the start (its own sequence numbers; budget =
