@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstdlib>
 #include <filesystem>
@@ -101,9 +102,9 @@ class Worker {
     for (const auto& line : queue_->Reap(o_.grace_s, o_.max_attempts)) Log(line);
   }
 
-  void Event(const std::string& id, const json& e) {
+  void Event(const std::string& id, const json& e, const std::string& progress_json = "") {
     try {
-      store_->AppendEvent(id, e.dump(), "");
+      store_->AppendEvent(id, e.dump(), progress_json);
     } catch (const std::exception& ex) {
       Log("job " + id + ": an event could not be stored: " + ex.what());
     }
@@ -210,11 +211,23 @@ class Worker {
       store_->FinishJob(t.job_id, store::JobState::kFailed, e.what(), "");
       return;
     }
+    // The job's progress object (the page's per-design table) from the assembly's design_finished
+    // events: every tuner's evaluations, budget, best objective and feasibility as merged.
+    json designs = json::array();
     const auto progress = [&](const job::Event& e) {
       if (e.kind == job::EventKind::kJobStarted && t.key != store::kAssembleTask) return;
       json j = service::EventJson(e);
       j["task"] = t.key;
-      Event(t.job_id, j);
+      std::string progress_json;
+      if (t.key == store::kAssembleTask && e.kind == job::EventKind::kDesignFinished && e.budget > 0) {
+        designs.push_back({{"name", e.design},
+                           {"evaluations", e.evaluations},
+                           {"budget", e.budget},
+                           {"best_objective", std::isfinite(e.best_objective) ? json(e.best_objective) : json(nullptr)},
+                           {"feasible", e.feasible}});
+        progress_json = json{{"designs", designs}}.dump();
+      }
+      Event(t.job_id, j, progress_json);
     };
     if (t.key == store::kAssembleTask) {
       RunAssembly(t, rq, token, lost, progress, t0);

@@ -200,6 +200,9 @@ TEST(Workers, AKilledWorkersTaskIsRunAgainAndTheResultIsTheOneProcessResult) {
   EXPECT_EQ(Comparable(distributed).dump(1), Comparable(one).dump(1));
   EXPECT_NE(distributed["designs"].back()["tuning"]["status"].get<std::string>().find("(last of 16 starts)"),
             std::string::npos);
+  // The job's progress object shows the merged tuner: every evaluation of the 16 starts.
+  EXPECT_EQ(job["progress"]["designs"][0]["evaluations"], 16 * PerStart()) << job.dump();
+  EXPECT_EQ(job["progress"]["designs"][0]["name"], "isres");
 }
 
 // A bench job: each method x seed is a task; bench.json is the one-process bench's.
