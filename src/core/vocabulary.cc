@@ -101,6 +101,10 @@ const std::vector<VocabularyEntry<Metric>>& VocabularyTable<Metric>() {
       {Metric::kStationaryComfortAw, "stationary_comfort_aw",
        "per ISO 8608 scenario: a_w from the Lyapunov equation (no simulation) [m/s^2]"},
       {Metric::kSpectralAbscissa, "spectral_abscissa", "per design: largest real part of the closed-loop poles [1/s]"},
+      {Metric::kMinDecayRate, "min_decay_rate", "per design: smallest decay rate -Re(s) of the closed-loop poles [1/s]"},
+      {Metric::kMinDampingRatio, "min_damping_ratio", "per design: smallest damping ratio -Re(s)/|s| of the closed-loop poles"},
+      {Metric::kMaxNaturalFrequency, "max_natural_frequency_rad_s",
+       "per design: largest natural frequency |s| of the closed-loop poles [rad/s]"},
   };
   return t;
 }
@@ -146,7 +150,10 @@ MetricTraits Traits(Metric m) {
       t.needs_simulation = false;
       t.needs_random_road = true;
       break;
-    case Metric::kSpectralAbscissa: t.scope = MetricScope::kDesign; t.needs_simulation = false; break;
+    case Metric::kSpectralAbscissa:
+    case Metric::kMinDecayRate:
+    case Metric::kMinDampingRatio:
+    case Metric::kMaxNaturalFrequency: t.scope = MetricScope::kDesign; t.needs_simulation = false; break;
   }
   return t;
 }

@@ -2,11 +2,33 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 
 namespace gaintune::tune {
 namespace {
+
+// A metric of the closed-loop poles (design scope), or nullopt for the others. The pole region
+// of MATLAB's TuningGoal.Poles: decay rate -Re(s), damping ratio -Re(s)/|s|, natural frequency
+// |s|, over every pole (a discrete loop's through s = ln(z) / Ts, as PoleReport gives them).
+std::optional<double> PoleMetric(Metric m, const sim::PoleReport& poles) {
+  auto extreme = [](const std::vector<double>& v, bool largest) {
+    double r = largest ? -INFINITY : INFINITY;
+    for (double x : v) {
+      if (std::isnan(x)) return static_cast<double>(NAN);
+      r = largest ? std::max(r, x) : std::min(r, x);
+    }
+    return v.empty() ? static_cast<double>(NAN) : r;
+  };
+  switch (m) {
+    case Metric::kSpectralAbscissa: return poles.spectral_abscissa;
+    case Metric::kMinDecayRate: return -poles.spectral_abscissa;
+    case Metric::kMinDampingRatio: return extreme(poles.damping_ratios, false);
+    case Metric::kMaxNaturalFrequency: return extreme(poles.natural_frequencies_rad_s, true);
+    default: return std::nullopt;
+  }
+}
 
 // Penalty for a metric a stable, simulated candidate does not have (NaN), in violation units.
 constexpr double kUndefinedViolation = 1e3;
@@ -95,7 +117,7 @@ std::vector<std::string> Objective::TermLabels() const {
 
 double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const sim::PoleReport& poles,
                          CandidateValue* v) {
-  if (ref.metric == Metric::kSpectralAbscissa) return poles.spectral_abscissa;
+  if (const auto p = PoleMetric(ref.metric, poles)) return *p;
   int si = -1;
   for (size_t i = 0; i < problem_.scenarios.size(); ++i)
     if (problem_.scenarios[i].name == ref.scenario) si = static_cast<int>(i);
@@ -244,9 +266,9 @@ CandidateValue Objective::Evaluate(const Eigen::MatrixXd& K) {
     v.constraint_values.assign(nc, NAN);
     v.violations.assign(nc, kUndefinedViolation * (1 + std::min(std::max(excess, 0.0), 1e6)));
     for (size_t j = 0; j < nc; ++j)
-      if (rq.constraints[j].ref.metric == Metric::kSpectralAbscissa) {
-        v.constraint_values[j] = poles.spectral_abscissa;
-        v.violations[j] = Violation(j, poles.spectral_abscissa);
+      if (const auto p = PoleMetric(rq.constraints[j].ref.metric, poles)) {
+        v.constraint_values[j] = *p;
+        v.violations[j] = Violation(j, *p);
       }
     return v;
   }

@@ -2,7 +2,8 @@
 // server (the throw-away cluster of tests/store/pg_cluster.sh that GAINTUNE_TEST_POSTGRES_URI
 // names): a 16-start tuning job spread over three workers, one killed with SIGKILL in the middle
 // of a task, ends with every task completed exactly once and the one-process result; a
-// PostgreSQL restart in the middle of a job; two front ends on one database.
+// PostgreSQL restart in the middle of a job (on a cluster of the test's own, so that the tests
+// beside it keep theirs); two front ends on one database.
 #include <gtest/gtest.h>
 
 #include <signal.h>
@@ -238,35 +239,62 @@ TEST(Workers, ABenchJobsRunsAreTasksAndItsResultIsTheOneProcessBench) {
   EXPECT_EQ(Comparable(got.Json()).dump(1), Comparable(one).dump(1));
 }
 
+// A cluster of its own (tests/store/pg_cluster.sh start), stopped and removed at the end: the
+// restart test must not take the shared cluster away from the tests running beside it.
+struct OwnCluster {
+  std::string uri, dir;
+  OwnCluster() {
+    const auto r = RunCommand("bash " + std::string(GAINTUNE_SOURCE_DIR) + "/tests/store/pg_cluster.sh start");
+    if (r.code != 0) return;
+    auto value = [&](const std::string& name) {
+      const auto at = r.text.find("export " + name + "=");
+      if (at == std::string::npos) return std::string();
+      const auto from = at + name.size() + 8;
+      return r.text.substr(from, r.text.find('\n', from) - from);
+    };
+    uri = value("GAINTUNE_TEST_POSTGRES_URI");
+    dir = value("GAINTUNE_TEST_POSTGRES_DIR");
+  }
+  ~OwnCluster() {
+    if (!dir.empty()) RunCommand("bash " + std::string(GAINTUNE_SOURCE_DIR) + "/tests/store/pg_cluster.sh stop '" + dir + "'");
+  }
+};
+
 TEST(Workers, AJobSurvivesAPostgresRestart) {
-  Database db;
-  if (!db.ok) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set";
-  const char* dir_env = std::getenv("GAINTUNE_TEST_POSTGRES_DIR");
-  if (!dir_env || !*dir_env) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_DIR is not set";
+  if (!std::getenv("GAINTUNE_TEST_POSTGRES_URI")) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set";
+  OwnCluster cluster;
+  ASSERT_FALSE(cluster.uri.empty() || cluster.dir.empty()) << "tests/store/pg_cluster.sh start failed";
   TempDir dir;
   const json problem = SixteenStarts();
   std::string id;
   {
-    ServerProcess front(dir.path + "/front", {"--store", db.uri, "--front-end"});
+    ServerProcess front(dir.path + "/front", {"--store", cluster.uri, "--front-end"});
     id = Submit(front.port(), problem);
   }
-  auto w1 = StartWorker(db.uri, 5), w2 = StartWorker(db.uri, 5);
+  auto query = [&](const std::string& sql) {
+    auto r = RunCommand("psql '" + cluster.uri + "' -At -c \"" + sql + "\"");
+    while (!r.text.empty() && r.text.back() == '\n') r.text.pop_back();
+    return r.text;
+  };
+  auto w1 = StartWorker(cluster.uri, 5), w2 = StartWorker(cluster.uri, 5);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-  while (db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND state = 'done'") == "0" &&
+  while (query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND state = 'done'") == "0" &&
          std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  const std::string src = GAINTUNE_SOURCE_DIR;
-  const auto restart = RunCommand("bash " + src + "/tests/store/pg_cluster.sh restart '" + dir_env + "' 7");
+  const auto restart = RunCommand("bash " + std::string(GAINTUNE_SOURCE_DIR) + "/tests/store/pg_cluster.sh restart '" +
+                                  cluster.dir + "' 7");
   ASSERT_EQ(restart.code, 0) << restart.text;
-  ServerProcess front(dir.path + "/front2", {"--store", db.uri, "--front-end"});
+  ServerProcess front(dir.path + "/front2", {"--store", cluster.uri, "--front-end"});
   const json job = WaitFinished(front.port(), id, 180);
   ASSERT_EQ(job["status"], "succeeded") << job.dump() << w1->Log() << w2->Log();
   // The outage (7 s: longer than the store's own reconnect budget of about 5 s) was seen by the
   // workers (a store call gave up on its connection) and outlived.
   EXPECT_NE((w1->Log() + w2->Log()).find("was lost"), std::string::npos) << w1->Log() << w2->Log();
-  EXPECT_EQ(db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND completions = 1"), "17");
+  EXPECT_EQ(query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND completions = 1"), "17");
   EXPECT_EQ(Comparable(Request(front.port(), "GET", "/api/v1/jobs/" + id + "/result").Json()).dump(1),
             Comparable(OneProcessResult(problem, dir.path)).dump(1));
+  w1.reset();
+  w2.reset();
 }
 
 TEST(Workers, AJobSubmittedToOneFrontEndIsSeenAndCancelledThroughAnother) {

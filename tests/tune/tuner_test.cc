@@ -95,6 +95,59 @@ TEST(Tuner, LowerBoundOnTheSpectralAbscissaBinds) {
   EXPECT_NEAR(obj_t.Evaluate(pt.FindDesign("start")->K).violations[1], (-0.2 - a0) / 0.2, 1e-12);  // > 0
 }
 
+// Pole-region requirements (MATLAB TuningGoal.Poles). The loop e'' + k2 e' + k1 e = 0 has
+// wn = sqrt(k1), zeta = k2 / (2 sqrt(k1)) and ISE (1 + 4 zeta^2) / (4 zeta wn), least at
+// zeta = 1/2 for any wn. So:
+// - min_damping_ratio >= 0.7 with the force limit k1 <= 1: wn = 1, zeta = 0.7 (binding),
+//   K = [1, 1.4], ISE = 2.96 / 2.8;
+// - max_natural_frequency_rad_s <= 0.8: wn = 0.8 (binding, the force limit then slack), zeta =
+//   1/2, K = [0.64, 0.8], ISE = 2 / 1.6;
+// - min_decay_rate >= 0.6 (= zeta wn, so zeta >= 0.6 at wn = 1): K = [1, 1.2], ISE = 2.44 / 2.4.
+TEST(Tuner, PoleRegionRequirementsBindAtTheirClosedFormOptima) {
+  struct Case {
+    const char* metric;
+    const char* side;
+    double bound, k1, k2, ise;
+  };
+  const Case cases[] = {
+      {"min_damping_ratio", "min", 0.7, 1.0, 1.4, 2.96 / 2.8},
+      {"max_natural_frequency_rad_s", "max", 0.8, 0.64, 0.8, 2.0 / 1.6},
+      {"min_decay_rate", "min", 0.6, 1.0, 1.2, 2.44 / 2.4},
+  };
+  for (const auto& c : cases) {
+    Json j = TrackingProblem(1.0, "LN_COBYLA", 1500);
+    j["requirements"]["constraints"].push_back({{"metric", c.metric}, {c.side, c.bound}});
+    const Problem p = io::ParseProblem(j.dump(), ".");
+    const auto r = RunTuned(p);
+    ASSERT_TRUE(r.feasible) << c.metric << ": " << r.status;
+    EXPECT_NEAR(r.K(0, 0), c.k1, 2e-3) << c.metric;
+    EXPECT_NEAR(r.K(0, 1), c.k2, 2e-3) << c.metric;
+    EXPECT_NEAR(r.value.constraint_values[1], c.bound, 1e-4) << c.metric;  // binding
+    EXPECT_NEAR(r.value.objective, std::sqrt(c.ise / 40), 1e-4) << c.metric;
+  }
+  // The values at a known gain: K = [4, 2]: s = -1 +- i sqrt(3), wn = 2, zeta = 1/2, decay 1;
+  // K = [0.5, 2]: s = -1 +- sqrt(0.5) (real): zeta 1 for both, wn = 1.7071 and 0.2929.
+  Json j = TrackingProblem(1.0, "LN_COBYLA", 10);
+  for (const char* m : {"min_damping_ratio", "max_natural_frequency_rad_s", "min_decay_rate"})
+    j["requirements"]["constraints"].push_back({{"metric", m}, {"max", 100}});
+  j["designs"][0]["K"] = {{4.0, 2.0}};
+  {
+    const Problem p = io::ParseProblem(j.dump(), ".");
+    Objective obj(p);
+    const auto v = obj.Evaluate(p.FindDesign("start")->K);
+    EXPECT_NEAR(v.constraint_values[1], 0.5, 1e-12);
+    EXPECT_NEAR(v.constraint_values[2], 2.0, 1e-12);
+    EXPECT_NEAR(v.constraint_values[3], 1.0, 1e-12);
+  }
+  j["designs"][0]["K"] = {{0.5, 2.0}};
+  const Problem p = io::ParseProblem(j.dump(), ".");
+  Objective obj(p);
+  const auto v = obj.Evaluate(p.FindDesign("start")->K);
+  EXPECT_NEAR(v.constraint_values[1], 1.0, 1e-12);
+  EXPECT_NEAR(v.constraint_values[2], 1 + std::sqrt(0.5), 1e-12);
+  EXPECT_NEAR(v.constraint_values[3], 1 - std::sqrt(0.5), 1e-12);
+}
+
 TEST(Tuner, AuglagWrappedLocalMethodFindsItToo) {
   const Problem p = io::ParseProblem(TrackingProblem(1.0, "LN_BOBYQA", 1500).dump(), ".");
   const auto r = RunTuned(p);

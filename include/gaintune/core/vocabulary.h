@@ -63,6 +63,10 @@ enum class Metric {
   kStationaryComfortAw,       // Lyapunov a_w on an ISO 8608 road (no simulation)
   // per design
   kSpectralAbscissa,
+  // per design, the pole region of MATLAB's TuningGoal.Poles (discrete poles via s = ln(z) / Ts)
+  kMinDecayRate,              // min_decay_rate: min over the poles of -Re(s) [1/s]
+  kMinDampingRatio,           // min_damping_ratio: min over the poles of -Re(s) / |s|
+  kMaxNaturalFrequency,       // max_natural_frequency_rad_s: max over the poles of |s| [rad/s]
 };
 
 enum class MetricScope { kOutput, kScenario, kDesign };
