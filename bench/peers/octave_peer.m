@@ -5,7 +5,9 @@
 % J = settling time (2 % of peak |y|, interpolated) + 0.1 * rebound percent of y on the 0.25 m
 % road step, 10 s, 1 ms grid, in log-gain coordinates K = exp(p), p0 = log(K_paper); J = 1000 when
 % unstable, not finite or not settled.
-% Kernels: simulate_exact_road_step (modal propagation, vectorised, as in SciPy), simulate_exact_lsim
+% Kernels: simulate_exact_road_step and simulate_exact_output (precomputed propagators with
+% doubling, as in SciPy; the objective uses them), simulate_exact_road_step_modal and
+% simulate_exact_output_modal (the modal form of the runs before issue 16), simulate_exact_lsim
 % (lsim from the jumped initial state), simulate_ode_road_step (lsode, BDF, rtol 1e-10,
 % atol 1e-14 * 0.25, analytic Jacobian), lqr, place, tune_nelder_mead_2000 (fminsearch,
 % MaxFunEvals 2000, TolX = TolFun = 0; its initial simplex is Octave's own, not SciPy's).
@@ -29,6 +31,25 @@ function y = simulate_modal_y(K, P)
   zss = -Acl \ (P.EZ * P.step);
   c = V \ (P.Z0 - zss);
   y = real((V(3, :) .* c.') * exp(lam * P.T)) + zss(3);
+end
+
+function Z = simulate_doubling(K, P)
+  % The state on the grid by precomputed propagators (as scipy_peer.py's): Phi = expm(Acl dt),
+  % d_k = z_k - zss, D(:, m+1:2m) = Phi^m D(:, 1:m), 14 matrix products.
+  Acl = P.AZ - P.BZ * K(:)';
+  Phi = expm(Acl * 1e-3);
+  zss = -Acl \ (P.EZ * P.step);
+  nt = numel(P.T);
+  D = zeros(5, nt);
+  D(:, 1) = P.Z0 - zss;
+  m = 1; Pm = Phi;
+  while (m < nt)
+    n = min(m, nt - m);
+    D(:, m+1:m+n) = Pm * D(:, 1:n);
+    m += n;
+    if (m < nt) Pm = Pm * Pm; end
+  end
+  Z = D + zss;
 end
 
 function Z = simulate_lsim(K, P)
@@ -71,8 +92,9 @@ function J = objective_from_y(e, P)
 end
 
 function J = objective(p, P)
-  [Z, lam] = simulate_modal(exp(p), P);
-  if (max(real(lam)) >= 0) J = P.penalty; return; end
+  K = exp(p);
+  if (max(real(eig(P.AZ - P.BZ * K(:)'))) >= 0) J = P.penalty; return; end
+  Z = simulate_doubling(K, P);
   J = objective_from_y(Z(3, :), P);
 end
 
@@ -125,13 +147,16 @@ Zm = simulate_modal(Kp, P);
 Zl = simulate_lsim(Kp, P);
 chk_lsim = max(abs(Zm(3, :) - Zl(3, :)));
 chk_obj = objective(log(Kp), P);
+chk_dbl = max(max(abs(simulate_doubling(Kp, P) - Zm)));
 
 r.tool = "octave";
 r.version = OCTAVE_VERSION;
 pk = pkg("list", "control");
 r.control = pk{1}.version;
-r.simulate_exact_road_step = median_time(@() simulate_modal(Kp, P), reps, 0.05);
-r.simulate_exact_output = median_time(@() simulate_modal_y(Kp, P), reps, 0.05);
+r.simulate_exact_road_step = median_time(@() simulate_doubling(Kp, P), reps, 0.05);
+r.simulate_exact_output = median_time(@() simulate_doubling(Kp, P)(3, :), reps, 0.05);
+r.simulate_exact_road_step_modal = median_time(@() simulate_modal(Kp, P), reps, 0.05);
+r.simulate_exact_output_modal = median_time(@() simulate_modal_y(Kp, P), reps, 0.05);
 r.simulate_exact_lsim = median_time(@() simulate_lsim(Kp, P), reps, 0.05);
 r.lqr = median_time(@() lqr_kernel(P), reps, 0.05);
 r.place = median_time(@() place_kernel(P), reps, 0.05);
@@ -150,6 +175,7 @@ r.tune_nelder_mead_2000_nfev = out.funcCount;
 r.tune_nelder_mead_2000_K = exp(pbest);
 r.checks.modal_vs_lsim_max_abs_y = chk_lsim;
 r.checks.objective_paper_K = chk_obj;
+r.checks.doubling_vs_modal_max_abs = chk_dbl;
 r.checks.lqr_K = lqr_kernel(P);
 r.checks.place_K = place_kernel(P);
 printf("%s\n", jsonencode(r));

@@ -83,9 +83,11 @@ def fmt(x):
 def ratio(a, b):
     return "-" if a is None or b is None else "%.1fx" % (a / b)
 rows = [
-    ("exact simulation, 10 s road step, y only (gaintune: selective path; peers: one row of the modal form)",
+    ("exact simulation, 10 s road step, y only (gaintune: selective path; peers: precomputed propagators with doubling)",
      med.get("simulate_exact_road_step"), s.get("simulate_exact_output"), o.get("simulate_exact_output")),
-    ("exact simulation, every state and output (peers: modal form, all 5 states)",
+    ("the same, peers in the modal form (one row of V exp(L t) V^-1 z0; the peers of earlier runs)",
+     med.get("simulate_exact_road_step"), s.get("simulate_exact_output_modal"), o.get("simulate_exact_output_modal")),
+    ("exact simulation, every state and output (peers: propagators with doubling, all 5 states)",
      med.get("simulate_exact_full_state"), s.get("simulate_exact_road_step"), o.get("simulate_exact_road_step")),
     ("exact simulation, every state against lsim", med.get("simulate_exact_full_state"), s.get("simulate_exact_lsim"), o.get("simulate_exact_lsim")),
     ("ODE solver, rtol 1e-10 (CVODE BDF, y only / Radau / lsode)", med.get("simulate_cvode_road_step"),
@@ -128,9 +130,17 @@ print("\nOther gaintune kernels (problems/kubota-m110x.json): " + ", ".join("%s 
 ex, cv = med["simulate_exact_road_step"], med["simulate_cvode_road_step"]
 REF_SCIPY_EXACT, REF_SCIPY_NM = 0.20e-3, 0.54  # REFERENCE.md section 7
 print("\nTargets (issue 6):\n")
-print("- exact road step <= 20 us (REFERENCE.md: SciPy 0.20 ms / 10): %s (%s; %s faster than SciPy's y-only modal form in this run)."
+print("- exact road step <= 20 us (REFERENCE.md: SciPy 0.20 ms / 10): %s (%s; %s faster than SciPy's y-only kernel in this run)."
       % ("met" if ex <= 20e-6 else "MISSED by %.1fx" % (ex / 20e-6), fmt(ex), ratio(s.get("simulate_exact_output"), ex)))
 print("- CVODE <= 0.5 ms: %s (%s at rtol 1e-10)." % ("met" if cv <= 0.5e-3 else "MISSED by %.0fx" % (cv / 0.5e-3), fmt(cv)))
+ev = pmed.get("evaluate_candidate")
+print("\nTargets (issue 16):\n")
+print("- objective evaluation in a tuning loop <= 12 us and >= 20x the SciPy peer in the same run: %s, %s (%s SciPy's %s)."
+      % (fmt(ev), "met" if ev <= 12e-6 and s["objective_evaluation"] / ev >= 20 else "MISSED",
+         ratio(s["objective_evaluation"], ev), fmt(s["objective_evaluation"])))
+print("- exact engine, 10 s road step, selective path <= 10 us: %s (%s)." % ("met" if ex <= 10e-6 else "MISSED by %.1fx" % (ex / 10e-6), fmt(ex)))
+print("- the SciPy peer's exact simulation at least as fast as REFERENCE.md's 0.20 ms: %s (%s)."
+      % ("met" if s["simulate_exact_road_step"] <= REF_SCIPY_EXACT else "MISSED", fmt(s["simulate_exact_road_step"])))
 J = s["tune_nelder_mead_2000_best"]
 for name in ("nelder_mead_standard", "crs2"):
     e = tn.get(name)

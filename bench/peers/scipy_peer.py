@@ -8,9 +8,15 @@ Road step r = 0.25 m at t = 0: r' is an impulse, so x(0+) = E1 * 0.25 (y'(0+) = 
 r = 0.25 constant. Grid t_k = k * 1 ms, k = 0..10000 (10 s).
 
 Kernels (each the idiomatic fast form a SciPy user would write):
-  simulate_exact_road_step : closed-loop state and y on the grid by modal (eigenvector) propagation,
-                             z(t) = z_ss + V exp(L t) V^-1 (z(0+) - z_ss), fully vectorised;
-  simulate_exact_output    : y alone by the same modal form (one row of V exp(L t) V^-1 z0);
+  simulate_exact_road_step : the closed-loop state on the grid by precomputed propagators, the
+                             fastest exact form (REFERENCE.md section 7; issue 16): Phi =
+                             expm(Acl dt), d_k = z_k - z_ss, then the samples by doubling,
+                             D[:, m:2m] = Phi^m D[:, 0:m] (14 matrix products instead of 10 000
+                             small ones); within 1e-13 of the modal form; the objective uses it;
+  simulate_exact_output    : y alone: the same (a row needs the whole state to propagate);
+  simulate_exact_road_step_modal, simulate_exact_output_modal : the modal (eigenvector) form,
+                             z(t) = z_ss + V exp(L t) V^-1 (z(0+) - z_ss), vectorised, all states
+                             and y alone (the form of the runs before issue 16: 5 to 20x slower);
   simulate_exact_lsim      : scipy.signal.lsim of the same loop (ZOH of a constant input is exact),
                              from the jumped initial state;
   simulate_ode_road_step   : scipy.integrate.solve_ivp(Radau, rtol 1e-10, atol 1e-14 * 0.25,
@@ -104,6 +110,26 @@ def simulate_modal_y(K):
     return ((V[2] * c) @ np.exp(np.outer(lam, T))).real + z_ss[2]
 
 
+def simulate_doubling(K, Acl=None):
+    """z(t_k), 5 x len(T), by precomputed propagators and doubling (see the header)."""
+    if Acl is None:
+        Acl = closed_loop(K)
+    Phi = scipy.linalg.expm(Acl * DT)
+    z_ss = np.linalg.solve(Acl, -EZ * STEP)
+    n_t = T.size
+    D = np.empty((5, n_t))
+    D[:, 0] = Z0 - z_ss
+    m, P = 1, Phi
+    while m < n_t:
+        n = min(m, n_t - m)
+        np.matmul(P, D[:, :n], out=D[:, m:m + n])
+        m += n
+        if m < n_t:
+            P = P @ P
+    D += z_ss[:, None]
+    return D
+
+
 def simulate_lsim(K):
     Acl = closed_loop(K)
     sys_ = (Acl, EZ.reshape(5, 1), np.eye(5), np.zeros((5, 1)))
@@ -145,10 +171,10 @@ def objective_from_y(y):
 
 def objective(p):
     K = np.exp(p)
-    Z, lam = simulate_modal(K)
-    if np.max(lam.real) >= 0:
+    Acl = closed_loop(K)
+    if np.max(np.linalg.eigvals(Acl).real) >= 0:
         return PENALTY
-    return objective_from_y(Z[2])
+    return objective_from_y(simulate_doubling(K, Acl)[2])
 
 
 def lqr():
@@ -202,14 +228,18 @@ def main():
     check = {
         "modal_vs_lsim_max_abs_y": float(np.max(np.abs(Zm[2] - Zl[2]))),
         "modal_y_vs_modal_max_abs": float(np.max(np.abs(simulate_modal_y(K_PAPER) - Zm[2]))),
+        "doubling_vs_modal_max_abs": float(np.max(np.abs(simulate_doubling(K_PAPER) - Zm))),
+        "objective_paper_K_modal": objective_from_y(Zm[2]),
         "objective_paper_K": objective(np.log(K_PAPER)),
         "lqr_K": lqr().ravel().tolist(),
         "place_K": place().ravel().tolist(),
     }
     res = {
         "tool": "scipy", "version": scipy.__version__, "numpy": np.__version__,
-        "simulate_exact_road_step": median_time(lambda: simulate_modal(K_PAPER), reps),
-        "simulate_exact_output": median_time(lambda: simulate_modal_y(K_PAPER), reps),
+        "simulate_exact_road_step": median_time(lambda: simulate_doubling(K_PAPER), reps),
+        "simulate_exact_output": median_time(lambda: simulate_doubling(K_PAPER)[2], reps),
+        "simulate_exact_road_step_modal": median_time(lambda: simulate_modal(K_PAPER), reps),
+        "simulate_exact_output_modal": median_time(lambda: simulate_modal_y(K_PAPER), reps),
         "simulate_exact_lsim": median_time(lambda: simulate_lsim(K_PAPER), reps),
         "lqr": median_time(lqr, reps),
         "place": median_time(place, reps),
