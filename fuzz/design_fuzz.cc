@@ -123,10 +123,10 @@ void Designs(Reader& in, int mode) {
     }
     case 4: {
       for (bool discrete : {false, true}) {
-        const linalg::StabilisabilityVerdict v = linalg::CheckStabilisability(A, B, discrete);
-        Check((v.kind == linalg::StabilisabilityVerdict::kStabilisable) == v.message.empty());
+        const gaintune::linalg::StabilisabilityVerdict v = gaintune::linalg::CheckStabilisability(A, B, discrete);
+        Check((v.kind == gaintune::linalg::StabilisabilityVerdict::kStabilisable) == v.message.empty());
       }
-      for (const linalg::ModeTest& t : linalg::ClassifyModes(A, B)) Check(t.rho >= 0 && t.rho <= 1);
+      for (const gaintune::linalg::ModeTest& t : gaintune::linalg::ClassifyModes(A, B)) Check(t.rho >= 0 && t.rho <= 1);
       break;
     }
     default: {

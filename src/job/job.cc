@@ -1,6 +1,9 @@
 #include "gaintune/job/job.h"
 
 #include <chrono>
+#include <thread>
+#include <mutex>
+#include <atomic>
 #include <cmath>
 #include <complex>
 #include <iomanip>
@@ -334,33 +337,58 @@ TunePlan PlanTune(const Problem& pr, const JobSpec& spec, std::vector<std::strin
   return plan;
 }
 
+// Runs fn(0) .. fn(n - 1) on up to `threads` threads (the calling one among them), each index
+// once; fn must be safe to run concurrently for different indices.
+template <typename F>
+void ParallelFor(size_t n, unsigned threads, F&& fn) {
+  threads = static_cast<unsigned>(std::min<size_t>(std::max(1u, threads), n));
+  std::atomic<size_t> next{0};
+  auto loop = [&]() {
+    for (size_t i; (i = next.fetch_add(1)) < n;) fn(i);
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(loop);
+  loop();
+  for (auto& t : pool) t.join();
+}
+
+unsigned JobThreads() { return std::max(1u, std::thread::hardware_concurrency()); }
+
 void RunTune(Context& c, TunePlan& plan) {
   const Problem& pr = c.pr;
-  std::vector<std::pair<const DesignSpec*, Eigen::MatrixXd>> gains;
-  std::map<std::string, TuningReport> tuning;
-  bool interrupted = false;
-  for (const auto* d : plan.designs) {
-    if (d->method != DesignMethod::kTune) {
-      gains.emplace_back(d, plan.closed[d->name].K);
-      continue;
-    }
-    if (interrupted) break;
+  // The tuner designs run at once on the machine's cores, each with an objective of its own (a
+  // tuner's result does not depend on the objective's history: the same bits as one after the
+  // other, tested by the regenerated results); their events are serialised by the emitter.
+  std::vector<const DesignSpec*> tuners;
+  for (const auto* d : plan.designs)
+    if (d->method == DesignMethod::kTune) tuners.push_back(d);
+  std::vector<tune::TuneResult> tuned(tuners.size());
+  std::vector<char> ran(tuners.size(), 0);
+  std::mutex m;
+  ParallelFor(tuners.size(), JobThreads(), [&](size_t i) {
+    const DesignSpec* d = tuners[i];
     const auto& t = *d->tune;
+    if (c.cancel.cancelled()) return;  // a cancel before it started: it does not run
     const Eigen::MatrixXd K0 = t.start == "given" ? t.start_K : plan.closed[t.start].K;
-    c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
+    {
+      std::lock_guard<std::mutex> lock(m);
+      c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
+    }
     const tune::ProgressFn progress = [&](const tune::TuneResult& r) {
+      std::lock_guard<std::mutex> lock(m);
       c.emit.Progress(d->name, r, t.max_evaluations, t.seed);
     };
     const auto it = c.spec.resume.find(d->name);
     const auto done = c.spec.tuned_starts.find(d->name);
-    const tune::TuneResult r =
-        done != c.spec.tuned_starts.end()
-            ? (done->second.size() == 1 ? done->second.front() : tune::MergeStarts(t, done->second))
-            : tune::RunTuner(*plan.objective, t, K0, progress, c.cancel.flag(),
-                             it == c.spec.resume.end() ? nullptr : &it->second);
-    tuning[d->name] = TuningReportOf(r, t);
-    c.result.checkpoints[d->name] = r.Checkpoint(t.seed, true);
-    gains.emplace_back(d, r.K);
+    tune::TuneResult r;
+    if (done != c.spec.tuned_starts.end()) {
+      r = done->second.size() == 1 ? done->second.front() : tune::MergeStarts(t, done->second);
+    } else {
+      tune::Objective objective(pr);
+      r = tune::RunTuner(objective, t, K0, progress, c.cancel.flag(),
+                         it == c.spec.resume.end() ? nullptr : &it->second);
+    }
+    std::lock_guard<std::mutex> lock(m);
     Event e = DesignEvent(EventKind::kDesignFinished, d->name);
     e.evaluations = r.evaluations;
     e.budget = t.max_evaluations;
@@ -369,24 +397,57 @@ void RunTune(Context& c, TunePlan& plan) {
     e.status = r.status;
     if (!r.best_x.empty()) e.checkpoint = r.Checkpoint(t.seed, true);
     c.emit.Emit(std::move(e));
-    if (r.interrupted || c.cancel.cancelled()) {
+    tuned[i] = std::move(r);
+    ran[i] = 1;
+  });
+  std::vector<std::pair<const DesignSpec*, Eigen::MatrixXd>> gains;
+  std::map<std::string, TuningReport> tuning;
+  bool interrupted = false;
+  size_t ti = 0;
+  for (const auto* d : plan.designs) {
+    if (d->method != DesignMethod::kTune) {
+      gains.emplace_back(d, plan.closed[d->name].K);
+      continue;
+    }
+    const size_t i = ti++;
+    if (!ran[i]) {
+      interrupted = true;
+      continue;
+    }
+    const auto& t = *d->tune;
+    const tune::TuneResult& r = tuned[i];
+    tuning[d->name] = TuningReportOf(r, t);
+    c.result.checkpoints[d->name] = r.Checkpoint(t.seed, true);
+    gains.emplace_back(d, r.K);
+    if ((r.interrupted || c.cancel.cancelled()) && c.result.message.empty()) {
       interrupted = true;
       std::ostringstream os;
       os << "interrupted: design " << d->name << " stopped after " << r.evaluations << " evaluations ("
          << r.wall_time_s << " s), best objective " << r.value.objective;
       c.result.message = os.str();
     }
+    interrupted = interrupted || r.interrupted || c.cancel.cancelled();
   }
+  if (interrupted && c.result.message.empty()) c.result.message = "interrupted before every tuner ran";
   if (interrupted && !c.spec.checkpoint) return;
   // In checkpoint mode the cancel that stopped the tuners has been honoured; the rest runs.
   auto cancelled = [&]() { return !interrupted && c.cancel.cancelled(); };
   EvaluationOptions opt;
   opt.keep_trajectories = true;
   opt.cross_check = pr.cross_check;
-  Evaluator ev(pr);
-  for (const auto& [d, K] : gains) {
+  // Every design's full evaluation at once on the cores (an evaluator each), in design order in
+  // the result.
+  std::vector<DesignResult> evaluated(gains.size());
+  ParallelFor(gains.size(), JobThreads(), [&](size_t i) {
     if (cancelled()) return;
-    auto r = ev.Evaluate(d->name, std::string(ToString(d->method)), K, opt);
+    const auto& [d, K] = gains[i];
+    Evaluator ev(pr);
+    evaluated[i] = ev.Evaluate(d->name, std::string(ToString(d->method)), K, opt);
+  });
+  if (cancelled()) return;
+  for (size_t i = 0; i < gains.size(); ++i) {
+    const auto& [d, K] = gains[i];
+    DesignResult r = std::move(evaluated[i]);
     r.description = d->description;
     if (d->method != DesignMethod::kGiven && d->method != DesignMethod::kTune) r.outcome = plan.closed[d->name];
     if (plan.objective) r.requirements = Report(*plan.objective, plan.objective->Evaluate(K));

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <memory>
 #include <cmath>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -312,6 +313,11 @@ TuneResult RunIpopt(Objective& objective, const TuneSpec& spec, const Eigen::Mat
   std::string status;
   bool ok = true;
   try {
+    // One Ipopt solve at a time in the process: Debian's Ipopt 3.11 factorises its KKT systems
+    // with sequential MUMPS, whose fake-MPI layer is not safe in two threads at once (a job's
+    // tuners, and a service's jobs, otherwise run in parallel).
+    static std::mutex ipopt_mutex;
+    std::lock_guard<std::mutex> lock(ipopt_mutex);
     // An empty file name: no ipopt.opt is read from the working directory.
     Ipopt::ApplicationReturnStatus st = app->Initialize(std::string());
     if (st == Ipopt::Solve_Succeeded) st = app->OptimizeTNLP(nlp);

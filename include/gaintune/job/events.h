@@ -44,7 +44,8 @@ struct Event {
   std::optional<tune::TunerCheckpoint> checkpoint;
 };
 
-// Called on the job's thread, in sequence order. Must not throw.
+// Called in sequence order, one call at a time (a tune job's tuners run on several threads and
+// their events are serialised: a call may come from any of them). Must not throw.
 using ProgressSink = std::function<void(const Event&)>;
 
 }  // namespace gaintune::job
