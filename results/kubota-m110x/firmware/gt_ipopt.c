@@ -26,9 +26,9 @@
  * Actuator commands (u_out[]):
  *     [0] control_force [N], no limit
  * Positions are deviations from static equilibrium.
- * Sampled closed loop at Ts (ZOH plant): spectral radius 0.99209336632021428; meets the continuous design's metrics on scenario road_step
+ * Sampled closed loop at Ts (ZOH plant): spectral radius 0.9920933663062903; meets the continuous design's metrics on scenario road_step
  * Fixed point q31: value = raw * full_scale / 2^31, full scales in gt_ipopt_meas_full_scale[] and gt_ipopt_u_full_scale[];
- *   stated bound on |u_fixed - u_double| over the test vectors: 0.0498077 N
+ *   stated bound on |u_fixed - u_double| over the test vectors: 0.049675 N
  * C99, no dynamic memory, no libm (only <stdint.h>).
  */
 #include "gt_ipopt.h"
@@ -42,10 +42,10 @@
 
 /* ---- double variant (terms with an exact 0 coefficient left out, exact 1 as the operand) ---- */
 static const double gt_ipopt_Kx[1][4] = {
-  {245024.44506442104, 15610.208929494813, 50984.667276904016, 155.09268748097389}
+  {245024.44501082142, 15610.208968755494, 50984.667704386644, 155.09268742622476}
 };
 static const double gt_ipopt_Kq[1][1] = {
-  {2647461.4541386538}
+  {2647461.4569777739}
 };
 static const double gt_ipopt_Ts = 0.001;
 

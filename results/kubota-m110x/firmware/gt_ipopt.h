@@ -26,9 +26,9 @@
  * Actuator commands (u_out[]):
  *     [0] control_force [N], no limit
  * Positions are deviations from static equilibrium.
- * Sampled closed loop at Ts (ZOH plant): spectral radius 0.99209336632021428; meets the continuous design's metrics on scenario road_step
+ * Sampled closed loop at Ts (ZOH plant): spectral radius 0.9920933663062903; meets the continuous design's metrics on scenario road_step
  * Fixed point q31: value = raw * full_scale / 2^31, full scales in gt_ipopt_meas_full_scale[] and gt_ipopt_u_full_scale[];
- *   stated bound on |u_fixed - u_double| over the test vectors: 0.0498077 N
+ *   stated bound on |u_fixed - u_double| over the test vectors: 0.049675 N
  * C99, no dynamic memory, no libm (only <stdint.h>).
  */
 #ifndef GT_IPOPT_H
