@@ -369,7 +369,7 @@ void RunTune(Context& c, TunePlan& plan) {
     const DesignSpec* d = tuners[i];
     const auto& t = *d->tune;
     if (c.cancel.cancelled()) return;  // a cancel before it started: it does not run
-    const Eigen::MatrixXd K0 = t.start == "given" ? t.start_K : plan.closed[t.start].K;
+    const Eigen::MatrixXd K0 = t.start == "given" ? t.start_K : plan.closed.at(t.start).K;
     {
       std::lock_guard<std::mutex> lock(m);
       c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
