@@ -74,18 +74,19 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// Sequence numbers, times and the rate limit of tuner progress.
+// Sequence numbers, times and the rate limit of tuner progress. Thread-safe: the tuners of a
+// job emit from their threads, and the sink gets one event at a time, in sequence order.
 class Emitter {
  public:
   explicit Emitter(const ProgressSink& sink) : sink_(sink), t0_(Clock::now()) {}
   void Emit(Event e) {
-    e.sequence = ++count_;
-    e.time_s = Seconds();
-    if (sink_) sink_(e);
+    std::lock_guard<std::mutex> lock(m_);
+    EmitLocked(std::move(e));
   }
   // seed: the tuner's (the event then carries its checkpoint); unset for bench runs.
   void Progress(const std::string& design, const tune::TuneResult& r, long budget,
                 std::optional<std::uint64_t> seed = std::nullopt) {
+    std::lock_guard<std::mutex> lock(m_);
     const double now = Seconds();
     if (have_progress_ && now - last_progress_ < kMinProgressInterval_s) return;
     have_progress_ = true;
@@ -98,12 +99,21 @@ class Emitter {
     e.best_objective = r.value.objective;
     e.feasible = r.feasible;
     if (seed && !r.best_x.empty()) e.checkpoint = r.Checkpoint(*seed, false);
-    Emit(std::move(e));
+    EmitLocked(std::move(e));
   }
-  long count() const { return count_; }
+  long count() const {
+    std::lock_guard<std::mutex> lock(m_);
+    return count_;
+  }
   double Seconds() const { return std::chrono::duration<double>(Clock::now() - t0_).count(); }
 
  private:
+  void EmitLocked(Event e) {
+    e.sequence = ++count_;
+    e.time_s = Seconds();
+    if (sink_) sink_(e);
+  }
+  mutable std::mutex m_;
   const ProgressSink& sink_;
   Clock::time_point t0_;
   long count_ = 0;
@@ -358,24 +368,19 @@ void RunTune(Context& c, TunePlan& plan) {
   const Problem& pr = c.pr;
   // The tuner designs run at once on the machine's cores, each with an objective of its own (a
   // tuner's result does not depend on the objective's history: the same bits as one after the
-  // other, tested by the regenerated results); their events are serialised by the emitter.
+  // other, tested by the regenerated results); the emitter serialises their events.
   std::vector<const DesignSpec*> tuners;
   for (const auto* d : plan.designs)
     if (d->method == DesignMethod::kTune) tuners.push_back(d);
   std::vector<tune::TuneResult> tuned(tuners.size());
   std::vector<char> ran(tuners.size(), 0);
-  std::mutex m;
   ParallelFor(tuners.size(), JobThreads(), [&](size_t i) {
     const DesignSpec* d = tuners[i];
     const auto& t = *d->tune;
     if (c.cancel.cancelled()) return;  // a cancel before it started: it does not run
     const Eigen::MatrixXd K0 = t.start == "given" ? t.start_K : plan.closed.at(t.start).K;
-    {
-      std::lock_guard<std::mutex> lock(m);
-      c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
-    }
+    c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
     const tune::ProgressFn progress = [&](const tune::TuneResult& r) {
-      std::lock_guard<std::mutex> lock(m);
       c.emit.Progress(d->name, r, t.max_evaluations, t.seed);
     };
     const auto it = c.spec.resume.find(d->name);
@@ -388,7 +393,6 @@ void RunTune(Context& c, TunePlan& plan) {
       r = tune::RunTuner(objective, t, K0, progress, c.cancel.flag(),
                          it == c.spec.resume.end() ? nullptr : &it->second);
     }
-    std::lock_guard<std::mutex> lock(m);
     Event e = DesignEvent(EventKind::kDesignFinished, d->name);
     e.evaluations = r.evaluations;
     e.budget = t.max_evaluations;

@@ -91,20 +91,15 @@ inline Http Request(int port, const std::string& method, const std::string& targ
   return RawHttp(port, req);
 }
 
-// `gaintune serve` in a child process; stderr is collected and scanned for the bound port.
-class ServerProcess {
+// A program (absolute path first) in a child process, its stdout and stderr collected. A
+// sanitizer report in its output (ThreadSanitizer in .ci/tsan.sh, ASan/UBSan in
+// .ci/sanitize.sh) fails the test that started it, whatever the test itself checked.
+class ChildProcess {
  public:
-  // wrapper: a command (absolute path first) that runs the server's command line, e.g. unshare
-  // for a server on a small file system of its own.
-  ServerProcess(const std::string& data_dir, const std::vector<std::string>& extra = {},
-                const std::vector<std::string>& wrapper = {}) {
+  explicit ChildProcess(std::vector<std::string> args, std::string what = "a child process")
+      : what_(std::move(what)) {
     int fds[2];
     if (pipe(fds) != 0) throw std::runtime_error("pipe");
-    std::vector<std::string> args = wrapper;
-    for (const std::string& a : {std::string(GAINTUNE_CLI), std::string("serve"), std::string("--listen"),
-                                std::string("127.0.0.1:0"), std::string("--data"), data_dir, std::string("--quiet")})
-      args.push_back(a);
-    args.insert(args.end(), extra.begin(), extra.end());
     pid_ = fork();
     if (pid_ == 0) {
       dup2(fds[1], STDERR_FILENO);
@@ -128,52 +123,37 @@ class ServerProcess {
         log_.append(buf, static_cast<size_t>(n));
       }
     });
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-    while (std::chrono::steady_clock::now() < deadline) {
-      {
-        std::lock_guard<std::mutex> lock(m_);
-        const std::string key = "listening on http://127.0.0.1:";
-        const size_t at = log_.find(key);
-        if (at != std::string::npos) {
-          port_ = std::atoi(log_.c_str() + at + key.size());
-          return;
-        }
-      }
-      int status = 0;
-      if (waitpid(pid_, &status, WNOHANG) == pid_) {
-        pid_ = -1;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    throw std::runtime_error("gaintune serve did not start: " + Log());
   }
-  // A sanitizer report in the server (ThreadSanitizer in .ci/tsan.sh, ASan/UBSan in
-  // .ci/sanitize.sh) fails the test that started it, whatever the test itself checked.
-  ~ServerProcess() {
+  ~ChildProcess() {
     if (pid_ > 0) Kill();
     if (reader_.joinable()) reader_.join();
     if (fd_ >= 0) close(fd_);
     for (const char* marker : {"WARNING: ThreadSanitizer", "ERROR: AddressSanitizer", "ERROR: LeakSanitizer",
                                "runtime error:"}) {
       if (log_.find(marker) != std::string::npos) {
-        ADD_FAILURE() << "the server process reported \"" << marker << "\":\n" << log_;
+        ADD_FAILURE() << what_ << " reported \"" << marker << "\":\n" << log_;
         break;
       }
     }
   }
-  int port() const { return port_; }
-  std::string url() const { return "http://127.0.0.1:" + std::to_string(port_); }
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+  pid_t pid() const { return pid_; }
   std::string Log() {
     std::lock_guard<std::mutex> lock(m_);
     return log_;
+  }
+  // Whether the process has exited (reaped; pid() is then -1).
+  bool Exited() {
+    int status = 0;
+    if (pid_ > 0 && waitpid(pid_, &status, WNOHANG) == pid_) pid_ = -1;
+    return pid_ <= 0;
   }
   // kill -9; returns when the process is gone.
   void Kill() { Signal(SIGKILL); }
   // SIGTERM; returns the exit code.
   int Terminate() { return Signal(SIGTERM); }
-
- private:
+  // Sends sig, waits for the process; returns its exit code (128 + signal when killed).
   int Signal(int sig) {
     if (pid_ <= 0) return -1;
     kill(pid_, sig);
@@ -183,12 +163,57 @@ class ServerProcess {
     if (reader_.joinable()) reader_.join();
     return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   }
+
+ private:
+  std::string what_;
   pid_t pid_ = -1;
   int fd_ = -1;
-  int port_ = 0;
   std::thread reader_;
   std::mutex m_;
   std::string log_;
+};
+
+inline std::vector<std::string> ServeArgs(const std::string& data_dir, const std::vector<std::string>& extra,
+                                          const std::vector<std::string>& wrapper) {
+  std::vector<std::string> args = wrapper;
+  for (const std::string& a : {std::string(GAINTUNE_CLI), std::string("serve"), std::string("--listen"),
+                              std::string("127.0.0.1:0"), std::string("--data"), data_dir, std::string("--quiet")})
+    args.push_back(a);
+  args.insert(args.end(), extra.begin(), extra.end());
+  return args;
+}
+
+// `gaintune serve` in a child process; its output is scanned for the bound port.
+class ServerProcess {
+ public:
+  // wrapper: a command (absolute path first) that runs the server's command line, e.g. unshare
+  // for a server on a small file system of its own.
+  ServerProcess(const std::string& data_dir, const std::vector<std::string>& extra = {},
+                const std::vector<std::string>& wrapper = {})
+      : child_(ServeArgs(data_dir, extra, wrapper), "the server process") {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    const std::string key = "listening on http://127.0.0.1:";
+    while (std::chrono::steady_clock::now() < deadline) {
+      const std::string log = child_.Log();
+      const size_t at = log.find(key);
+      if (at != std::string::npos) {
+        port_ = std::atoi(log.c_str() + at + key.size());
+        return;
+      }
+      if (child_.Exited()) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    throw std::runtime_error("gaintune serve did not start: " + Log());
+  }
+  int port() const { return port_; }
+  std::string url() const { return "http://127.0.0.1:" + std::to_string(port_); }
+  std::string Log() { return child_.Log(); }
+  void Kill() { child_.Kill(); }
+  int Terminate() { return child_.Terminate(); }
+
+ private:
+  ChildProcess child_;
+  int port_ = 0;
 };
 
 // A fresh folder under the system's temporary folder, removed with the object.

@@ -27,66 +27,6 @@ namespace {
 
 using json = nlohmann::json;
 
-// A child process with its output collected (a worker).
-class Child {
- public:
-  explicit Child(std::vector<std::string> args) {
-    int fds[2];
-    if (pipe(fds) != 0) throw std::runtime_error("pipe");
-    pid_ = fork();
-    if (pid_ == 0) {
-      dup2(fds[1], STDERR_FILENO);
-      dup2(fds[1], STDOUT_FILENO);
-      close(fds[0]);
-      close(fds[1]);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      execv(argv[0], argv.data());
-      _exit(127);
-    }
-    close(fds[1]);
-    fd_ = fds[0];
-    reader_ = std::thread([this]() {
-      char buf[4096];
-      for (;;) {
-        const ssize_t n = read(fd_, buf, sizeof buf);
-        if (n <= 0) break;
-        std::lock_guard<std::mutex> lock(m_);
-        log_.append(buf, static_cast<size_t>(n));
-      }
-    });
-  }
-  ~Child() {
-    Signal(SIGKILL);
-    if (reader_.joinable()) reader_.join();
-    close(fd_);
-    for (const char* marker : {"WARNING: ThreadSanitizer", "ERROR: AddressSanitizer", "runtime error:"})
-      if (log_.find(marker) != std::string::npos) ADD_FAILURE() << "a worker reported \"" << marker << "\":\n" << log_;
-  }
-  pid_t pid() const { return pid_; }
-  int Signal(int sig) {
-    if (pid_ <= 0) return -1;
-    kill(pid_, sig);
-    int status = 0;
-    waitpid(pid_, &status, 0);
-    pid_ = -1;
-    if (reader_.joinable()) reader_.join();
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  }
-  std::string Log() {
-    std::lock_guard<std::mutex> lock(m_);
-    return log_;
-  }
-
- private:
-  pid_t pid_ = -1;
-  int fd_ = -1;
-  std::thread reader_;
-  std::mutex m_;
-  std::string log_;
-};
-
 // A fresh database on the test cluster, dropped at the end.
 struct Database {
   std::string admin, uri, name;
@@ -111,9 +51,10 @@ struct Database {
   }
 };
 
-std::unique_ptr<Child> StartWorker(const std::string& uri, double grace_s = 2) {
-  return std::make_unique<Child>(std::vector<std::string>{std::string(GAINTUNE_CLI), "worker", "--store", uri,
-                                                          "--grace", std::to_string(grace_s)});
+std::unique_ptr<ChildProcess> StartWorker(const std::string& uri, double grace_s = 2) {
+  return std::make_unique<ChildProcess>(
+      std::vector<std::string>{std::string(GAINTUNE_CLI), "worker", "--store", uri, "--grace", std::to_string(grace_s)},
+      "a worker");
 }
 
 // Evaluations per start: about 0.4 s of work each in a release build; an instrumented build
@@ -169,7 +110,7 @@ TEST(Workers, AKilledWorkersTaskIsRunAgainAndTheResultIsTheOneProcessResult) {
   ServerProcess front(dir.path + "/front", {"--store", db.uri, "--front-end"});
   const json problem = SixteenStarts();
   const std::string id = Submit(front.port(), problem);
-  std::vector<std::unique_ptr<Child>> workers;
+  std::vector<std::unique_ptr<ChildProcess>> workers;
   for (int i = 0; i < 3; ++i) workers.push_back(StartWorker(db.uri));
   // The first worker, killed while it holds a task.
   const std::string victim = std::to_string(workers[0]->pid());
