@@ -6,6 +6,8 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <string>
+#include <utility>
 
 namespace gaintune::linalg {
 namespace {
@@ -29,6 +31,50 @@ void RequireSquare(const char* fn, const char* name, Eigen::Index rows, Eigen::I
     msg << fn << ": " << name << " must be square, got " << rows << " x " << cols;
     throw std::invalid_argument(msg.str());
   }
+}
+
+// Eigen's Schur and QR iterations index out of bounds on a NaN or infinite entry (the deflation
+// test never passes), so every solver built on them refuses such input first. A runtime_error:
+// a non-finite iterate is a numerical failure of the caller's iteration, not a programming error.
+template <typename Derived>
+void RequireFinite(const char* fn, const char* name, const Eigen::MatrixBase<Derived>& M) {
+  if (!M.allFinite()) {
+    throw std::runtime_error(std::string(fn) + ": " + name + " has a NaN or infinite entry");
+  }
+}
+
+struct SchurForm {
+  Eigen::MatrixXcd T, U;  // M = U T U^H, T upper triangular
+};
+
+// M * 2^k in two exact halves (2^k alone overflows for k beyond 1023).
+Eigen::MatrixXcd ScaleByPowerOfTwo(const Eigen::MatrixXcd& M, int k) {
+  return (M * std::ldexp(1.0, k / 2)) * std::ldexp(1.0, k - k / 2);
+}
+
+// Complex Schur form through Eigen, on M scaled by a power of two to unit magnitude (exact) and
+// scaled back. Eigen 3.4's ComplexSchur reads outside T when a 2 x 2 block has not converged
+// after 10 iterations (its exceptional shift uses T(iu-1, iu-2) with iu = 1), which happens when
+// products of the entries underflow (entries near 1e-225, found by fuzz/design_fuzz.cc); at unit
+// scale the 2 x 2 iteration converges in a step or two.
+SchurForm ComplexSchurForm(const char* fn, const char* name, const Eigen::MatrixXcd& M) {
+  RequireFinite(fn, name, M);
+  SchurForm out;
+  if (M.size() == 0) {
+    out.T = M;
+    out.U = M;
+    return out;
+  }
+  const double m = M.cwiseAbs().maxCoeff();
+  int e = 0;
+  if (m > 0.0) std::frexp(m, &e);
+  Eigen::ComplexSchur<Eigen::MatrixXcd> schur(ScaleByPowerOfTwo(M, -e), true);
+  if (schur.info() != Eigen::Success) {
+    throw std::runtime_error(std::string(fn) + ": the QR algorithm did not converge on " + name);
+  }
+  out.T = ScaleByPowerOfTwo(schur.matrixT(), e);
+  out.U = schur.matrixU();
+  return out;
 }
 
 }  // namespace
@@ -100,13 +146,10 @@ OrderedSchur OrderedComplexSchur(const Eigen::MatrixXcd& M,
                                  const std::function<bool(std::complex<double>)>& select) {
   RequireSquare("OrderedComplexSchur", "M", M.rows(), M.cols());
   const Eigen::Index n = M.rows();
-  Eigen::ComplexSchur<Eigen::MatrixXcd> schur(M, true);
-  if (schur.info() != Eigen::Success) {
-    throw std::runtime_error("OrderedComplexSchur: the QR algorithm did not converge");
-  }
+  SchurForm schur = ComplexSchurForm("OrderedComplexSchur", "M", M);
   OrderedSchur out;
-  out.T = schur.matrixT();
-  out.U = schur.matrixU();
+  out.T = std::move(schur.T);
+  out.U = std::move(schur.U);
   // Selection is decided once, on the computed eigenvalues, so that swaps (which perturb the
   // diagonal by rounding) cannot change it.
   std::vector<char> selected(n);
@@ -147,12 +190,14 @@ Eigen::MatrixXcd SolveSylvester(const Eigen::MatrixXcd& A, const Eigen::MatrixXc
   if (C.rows() != A.rows() || C.cols() != B.rows()) {
     throw std::invalid_argument("SolveSylvester: C must be rows(A) x rows(B)");
   }
+  RequireFinite("SolveSylvester", "C", C);
   const Eigen::Index n = A.rows(), m = B.rows();
-  Eigen::ComplexSchur<Eigen::MatrixXcd> sa(A, true), sb(B, true);
-  const Eigen::MatrixXcd& Ta = sa.matrixT();
-  const Eigen::MatrixXcd& Tb = sb.matrixT();
+  const SchurForm sa = ComplexSchurForm("SolveSylvester", "A", A);
+  const SchurForm sb = ComplexSchurForm("SolveSylvester", "B", B);
+  const Eigen::MatrixXcd& Ta = sa.T;
+  const Eigen::MatrixXcd& Tb = sb.T;
   // Ta Y + Y Tb = F with Y = Ua^H X Ub; column j needs columns < j, row i needs rows > i.
-  Eigen::MatrixXcd Y = sa.matrixU().adjoint() * C * sb.matrixU();
+  Eigen::MatrixXcd Y = sa.U.adjoint() * C * sb.U;
   const double scale = std::max({A.cwiseAbs().maxCoeff(), B.cwiseAbs().maxCoeff(),
                                  std::numeric_limits<double>::min()});
   for (Eigen::Index j = 0; j < m; ++j) {
@@ -171,7 +216,7 @@ Eigen::MatrixXcd SolveSylvester(const Eigen::MatrixXcd& A, const Eigen::MatrixXc
       Y(i, j) = rhs / pivot;
     }
   }
-  return sa.matrixU() * Y * sb.matrixU().adjoint();
+  return sa.U * Y * sb.U.adjoint();
 }
 
 Eigen::MatrixXd SolveContinuousLyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q,
@@ -180,10 +225,11 @@ Eigen::MatrixXd SolveContinuousLyapunov(const Eigen::MatrixXd& A, const Eigen::M
   if (Q.rows() != A.rows() || Q.cols() != A.rows()) {
     throw std::invalid_argument("SolveContinuousLyapunov: Q must be n x n");
   }
+  RequireFinite("SolveContinuousLyapunov", "Q", Q);
   const Eigen::Index n = A.rows();
-  Eigen::ComplexSchur<Eigen::MatrixXcd> s(A.cast<cd>(), true);
-  const Eigen::MatrixXcd& T = s.matrixT();
-  const Eigen::MatrixXcd& U = s.matrixU();
+  const SchurForm s = ComplexSchurForm("SolveContinuousLyapunov", "A", A.cast<cd>());
+  const Eigen::MatrixXcd& T = s.T;
+  const Eigen::MatrixXcd& U = s.U;
   if (eigenvalues) *eigenvalues = T.diagonal();
   // T^H Y + Y T = -F, F = U^H Q U: entry (i, j) needs rows < i of column j and columns < j of
   // row i, so sweep columns left to right and rows top to bottom.
@@ -213,10 +259,11 @@ Eigen::MatrixXd SolveDiscreteLyapunov(const Eigen::MatrixXd& A, const Eigen::Mat
   if (Q.rows() != A.rows() || Q.cols() != A.rows()) {
     throw std::invalid_argument("SolveDiscreteLyapunov: Q must be n x n");
   }
+  RequireFinite("SolveDiscreteLyapunov", "Q", Q);
   const Eigen::Index n = A.rows();
-  Eigen::ComplexSchur<Eigen::MatrixXcd> s(A.cast<cd>(), true);
-  const Eigen::MatrixXcd& T = s.matrixT();
-  const Eigen::MatrixXcd& U = s.matrixU();
+  const SchurForm s = ComplexSchurForm("SolveDiscreteLyapunov", "A", A.cast<cd>());
+  const Eigen::MatrixXcd& T = s.T;
+  const Eigen::MatrixXcd& U = s.U;
   const Eigen::MatrixXcd Th = T.adjoint();  // lower triangular
   // T^H Y T - Y = -F. Column j: (T(j,j) T^H - I) y_j = -f_j - T^H sum_{l<j} y_l T(l,j).
   Eigen::MatrixXcd Y = -(U.adjoint() * Q.cast<cd>() * U);

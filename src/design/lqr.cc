@@ -295,7 +295,7 @@ int Refine(Eigen::MatrixXd& X, int max_steps, ResidualFn residual, CorrectionFn 
   Residual r = residual(X);
   double norm = static_cast<double>(r.res.norm());
   int steps = 0;
-  for (int k = 0; k < max_steps && norm > 0.0; ++k) {
+  for (int k = 0; k < max_steps && norm > 0.0 && std::isfinite(norm); ++k) {
     Eigen::MatrixXd Xn;
     try {
       Xn = X + correction(X, r);
