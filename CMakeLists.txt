@@ -64,6 +64,7 @@ gaintune_require(nlohmann_json nlohmann-json3-dev 3.11)
 gaintune_require(CLI11 libcli11-dev)
 gaintune_require(Boost libboost-dev 1.74)
 gaintune_require(SQLite3 libsqlite3-dev)
+gaintune_require(Pagmo libpagmo-dev)
 find_package(Threads REQUIRED)
 find_package(PkgConfig QUIET)
 if(NOT PkgConfig_FOUND)
@@ -112,7 +113,8 @@ target_compile_options(gaintune PRIVATE -Wall -Wextra)
 target_link_libraries(gaintune
   PUBLIC Eigen3::Eigen Threads::Threads
   PRIVATE NLopt::nlopt SUNDIALS::cvodes SUNDIALS::nvecserial SUNDIALS::sunlinsoldense
-          SUNDIALS::sunmatrixdense nlohmann_json::nlohmann_json PkgConfig::IPOPT Boost::headers SQLite::SQLite3)
+          SUNDIALS::sunmatrixdense nlohmann_json::nlohmann_json PkgConfig::IPOPT Boost::headers SQLite::SQLite3
+          Pagmo::pagmo)
 
 file(GLOB GAINTUNE_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/cli/*.cc)
 if(NOT GAINTUNE_BUILD_SERVICE)

@@ -110,7 +110,7 @@ std::string BenchStartDesign(const Problem& pr, const MethodBenchOptions& option
     if (name.empty() && pr.FindDesign("lqr")) name = "lqr";
   }
   const DesignSpec* start = pr.FindDesign(name);
-  if (!start || start->method == DesignMethod::kTune)
+  if (!start || !IsClosedForm(start->method))
     throw std::invalid_argument("bench: start design '" + name + "' must be a closed-form design of the problem");
   return name;
 }
@@ -138,7 +138,7 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
   out.term_labels = objective.TermLabels();
   out.constraint_labels = objective.ConstraintLabels();
   for (const auto& d : pr.designs)
-    if (d.method != DesignMethod::kTune) out.references.push_back({d.name, d.method, objective.Evaluate(ComputeDesign(pr, d).K)});
+    if (IsClosedForm(d.method)) out.references.push_back({d.name, d.method, objective.Evaluate(ComputeDesign(pr, d).K)});
 
   for (const BenchRun& b : BenchRuns(options)) {
     MethodRun run;

@@ -9,12 +9,28 @@ const std::vector<VocabularyEntry<DesignMethod>>& VocabularyTable<DesignMethod>(
       {DesignMethod::kLqr, "lqr", "linear-quadratic regulator on the gain coordinates (Q, R, N or Bryson)"},
       {DesignMethod::kPlace, "place", "pole placement (poles of the loop on the gain coordinates)"},
       {DesignMethod::kTune, "tune", "optimisation over simulated scenarios from a start design (needs requirements)"},
+      {DesignMethod::kPareto, "pareto",
+       "the Pareto front of 2 or 3 metrics under the requirements' constraints (NSGA-II or epsilon-constraint)"},
   };
   return t;
 }
 template <>
 const char* VocabularyKind<DesignMethod>() {
   return "design method";
+}
+
+template <>
+const std::vector<VocabularyEntry<ParetoAlgorithm>>& VocabularyTable<ParetoAlgorithm>() {
+  static const std::vector<VocabularyEntry<ParetoAlgorithm>> t = {
+      {ParetoAlgorithm::kNsga2, "nsga2", "pagmo 2's NSGA-II (Deb et al. 2002) on the log-scaled gains, seeded"},
+      {ParetoAlgorithm::kEpsilonConstraint, "epsilon_constraint",
+       "two metrics: minimise the first with the second bounded, the bound swept between the anchors, warm-started"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<ParetoAlgorithm>() {
+  return "pareto algorithm";
 }
 
 template <>
@@ -51,6 +67,53 @@ const std::vector<VocabularyEntry<PlantType>>& VocabularyTable<PlantType>() {
 template <>
 const char* VocabularyKind<PlantType>() {
   return "plant type";
+}
+
+template <>
+const std::vector<VocabularyEntry<QuarterCarParam>>& VocabularyTable<QuarterCarParam>() {
+  static const std::vector<VocabularyEntry<QuarterCarParam>> t = {
+      {QuarterCarParam::kSprungMass, "sprung_mass_kg", "M1, the body's share of the mass [kg]"},
+      {QuarterCarParam::kUnsprungMass, "unsprung_mass_kg", "M2, wheel, hub and axle share [kg]"},
+      {QuarterCarParam::kSuspensionStiffness, "suspension_stiffness_N_per_m", "k1 [N/m]"},
+      {QuarterCarParam::kSuspensionDamping, "suspension_damping_Ns_per_m", "b1 [N s/m]"},
+      {QuarterCarParam::kTyreStiffness, "tyre_stiffness_N_per_m", "k2 [N/m]"},
+      {QuarterCarParam::kTyreDamping, "tyre_damping_Ns_per_m", "b2 [N s/m]"},
+      {QuarterCarParam::kGravity, "gravity_m_per_s2", "g, for the static tyre load (M1 + M2) g [m/s^2]"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<QuarterCarParam>() {
+  return "quarter-car parameter";
+}
+
+template <>
+const std::vector<VocabularyEntry<VariantAggregate>>& VocabularyTable<VariantAggregate>() {
+  static const std::vector<VocabularyEntry<VariantAggregate>> t = {
+      {VariantAggregate::kNominal, "nominal", "requirements on the nominal plant only"},
+      {VariantAggregate::kWorst, "worst",
+       "objective: the largest over the nominal plant and its variants; constraints on every one"},
+      {VariantAggregate::kMean, "mean",
+       "objective: the mean over the nominal plant and its variants; constraints on every one"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<VariantAggregate>() {
+  return "variant aggregate";
+}
+
+template <>
+const std::vector<VocabularyEntry<Distribution>>& VocabularyTable<Distribution>() {
+  static const std::vector<VocabularyEntry<Distribution>> t = {
+      {Distribution::kUniform, "uniform", "uniform on [min, max]"},
+      {Distribution::kNormal, "normal", "normal (mean, std), truncated to [min, max] when either is given"},
+  };
+  return t;
+}
+template <>
+const char* VocabularyKind<Distribution>() {
+  return "distribution";
 }
 
 template <>

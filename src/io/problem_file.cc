@@ -2,9 +2,11 @@
 
 #include "gaintune/core/vocabulary.h"
 #include "gaintune/core/linalg.h"
+#include "gaintune/core/variants.h"
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -534,10 +536,12 @@ PlaceSpec ReadPlace(const JsonNode& n, int nz) {
   return p;
 }
 
-TuneSpec ReadTune(const JsonNode& d, int nz, int m) {
+// A tuner's settings; `algorithm_key` names its optimiser's key ("algorithm" in a tune design,
+// "tuner" in a pareto design, whose "algorithm" is the front's).
+TuneSpec ReadTune(const JsonNode& d, int nz, int m, const char* algorithm_key = "algorithm") {
   TuneSpec t;
-  t.algorithm = d.String("algorithm", t.algorithm);
-  if (!TryParse<Algorithm>(t.algorithm)) d.At("algorithm").FailValue("must be one of " + ValidNames<Algorithm>());
+  t.algorithm = d.String(algorithm_key, t.algorithm);
+  if (!TryParse<Algorithm>(t.algorithm)) d.At(algorithm_key).FailValue("must be one of " + ValidNames<Algorithm>());
   t.local_algorithm = d.String("local_algorithm", t.local_algorithm);
   {
     const auto local = TryParse<Algorithm>(t.local_algorithm);
@@ -625,9 +629,170 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
   return r;
 }
 
+ParetoSpec ReadPareto(const JsonNode& d, const Problem& pr, int nz, int m) {
+  ParetoSpec s;
+  if (auto a = d.Get("algorithm")) {
+    const auto alg = TryParse<ParetoAlgorithm>(a->String());
+    if (!alg) a->FailValue("must be one of " + ValidNames<ParetoAlgorithm>());
+    s.algorithm = *alg;
+  }
+  JsonNode obj = d.At("objectives");
+  if (!obj.is_array() || obj.Size() < 2 || obj.Size() > 3) obj.Fail("must list 2 or 3 metrics to minimise");
+  if (s.algorithm == ParetoAlgorithm::kEpsilonConstraint && obj.Size() != 2)
+    obj.Fail("epsilon_constraint sweeps exactly 2 metrics (use nsga2 for 3)");
+  for (size_t i = 0; i < obj.Size(); ++i) {
+    JsonNode t = obj.Index(i);
+    t.ExpectObject({"metric", "scenario", "output"});
+    s.objectives.push_back(ReadMetricRef(t, pr));
+    for (size_t j = 0; j < i; ++j)
+      if (s.objectives[j].Label() == s.objectives[i].Label()) t.Fail("names the same metric as objectives/" + std::to_string(j));
+  }
+  s.tune = ReadTune(d, nz, m, "tuner");
+  if (s.tune.algorithm == "ipopt") d.At("tuner").FailValue("must be an NLopt or GT_ algorithm (Ipopt's surrogates do not take the sweep's bound)");
+  if (d.Has("tuner") && s.algorithm != ParetoAlgorithm::kEpsilonConstraint) d.At("tuner").Fail("only with \"algorithm\": \"epsilon_constraint\"");
+  if (!d.Has("max_evaluations")) s.tune.max_evaluations = 300;  // per sweep point
+  if (auto p = d.Get("population")) {
+    const long v = p->Integer();
+    if (v < 8 || v > 10000 || v % 4 != 0) p->FailValue("must be a multiple of 4 in [8, 10000] (NSGA-II)");
+    s.population = static_cast<int>(v);
+  }
+  if (auto g = d.Get("generations")) {
+    const long v = g->Integer();
+    if (v < 1 || v > 100000) g->FailValue("must be in [1, 100000]");
+    s.generations = static_cast<int>(v);
+  }
+  if (auto p = d.Get("points")) {
+    const long v = p->Integer();
+    if (v < 3 || v > 1000) p->FailValue("must be in [3, 1000]");
+    s.points = static_cast<int>(v);
+  }
+  if (static_cast<double>(s.population) * s.generations > 1e7) d.Fail("population x generations must be <= 1e7 evaluations");
+  if (auto r = d.Get("reference_point")) {
+    const Eigen::VectorXd v = r->Vector();
+    if (static_cast<size_t>(v.size()) != s.objectives.size()) r->Fail("must have one number per objective metric");
+    s.reference_point.assign(v.data(), v.data() + v.size());
+  }
+  return s;
+}
+
+// Variants and uncertain parameters name quarter-car parameters; the parameters they produce
+// must be a valid plant (QuarterCarParams::Validate: masses and stiffnesses > 0, ...).
+constexpr size_t kMaxVariants = 64;
+constexpr long kMaxSamples = 100000;
+
+QuarterCarParam ReadParamName(const JsonNode& n) {
+  const auto which = TryParse<QuarterCarParam>(n.String());
+  if (!which) n.FailValue("must be one of " + ValidNames<QuarterCarParam>());
+  return *which;
+}
+
+void RequireValidParams(const JsonNode& at, const plant::QuarterCarParams& p) {
+  try {
+    p.Validate();
+  } catch (const std::invalid_argument& e) {
+    at.Fail(std::string("gives an invalid plant: ") + e.what());
+  }
+}
+
+std::vector<PlantVariant> ReadVariants(const JsonNode& vs, const Problem& pr) {
+  if (!pr.quarter_car) vs.Fail("plant variants need a quarter_car plant (named parameters to override)");
+  if (!vs.is_array()) vs.Fail("must be a list of variants");
+  if (vs.Size() > kMaxVariants) vs.Fail("has more than " + std::to_string(kMaxVariants) + " variants");
+  std::vector<PlantVariant> out;
+  std::set<std::string> names;
+  for (size_t i = 0; i < vs.Size(); ++i) {
+    JsonNode v = vs.Index(i);
+    v.ExpectObject({"name", "description", "source", "params"});
+    PlantVariant pv;
+    pv.name = v.At("name").String();
+    RequireName(v.At("name"), pv.name);
+    if (pv.name == "nominal") v.At("name").FailValue("is the implicit nominal plant's name");
+    if (!names.insert(pv.name).second) v.At("name").FailValue("is used by another variant");
+    pv.description = v.String("description", std::string());
+    pv.source = v.String("source", std::string());
+    JsonNode params = v.At("params");
+    if (!params.is_object() || params.json().empty())
+      params.Fail("must be an object {parameter name: value} with at least one parameter");
+    for (const auto& item : params.json().items()) {
+      const JsonNode key_node = params.At(item.key().c_str());
+      const auto which = TryParse<QuarterCarParam>(item.key());
+      if (!which) params.Fail("has an unknown parameter \"" + item.key() + "\" (valid: " + ValidNames<QuarterCarParam>() + ")");
+      pv.params.emplace_back(*which, key_node.Number());
+    }
+    RequireValidParams(params, ApplyVariant(*pr.quarter_car, pv));
+    out.push_back(std::move(pv));
+  }
+  return out;
+}
+
+Uncertainty ReadUncertainty(const JsonNode& u, const Problem& pr) {
+  if (!pr.quarter_car) u.Fail("uncertain parameters need a quarter_car plant (named parameters to sample)");
+  u.ExpectObject({"description", "parameters", "samples", "seed"});
+  Uncertainty out;
+  out.description = u.String("description", std::string());
+  if (auto n = u.Get("samples")) {
+    const long v = n->Integer();
+    if (v < 1 || v > kMaxSamples) n->FailValue("must be an integer in [1, " + std::to_string(kMaxSamples) + "]");
+    out.samples = static_cast<int>(v);
+  }
+  if (auto seed = u.Get("seed")) {
+    const long v = seed->Integer();
+    if (v < 0) seed->FailValue("must be >= 0");
+    out.seed = static_cast<std::uint64_t>(v);
+  }
+  JsonNode ps = u.At("parameters");
+  if (!ps.is_array() || ps.Size() == 0) ps.Fail("must be a non-empty list of uncertain parameters");
+  for (size_t i = 0; i < ps.Size(); ++i) {
+    JsonNode p = ps.Index(i);
+    p.ExpectObject({"name", "distribution", "min", "max", "mean", "std", "source"});
+    UncertainParameter up;
+    up.param = ReadParamName(p.At("name"));
+    for (const auto& prev : out.parameters)
+      if (prev.param == up.param) p.At("name").FailValue("is uncertain twice");
+    const auto dist = TryParse<Distribution>(p.String("distribution", std::string("uniform")));
+    if (!dist) p.At("distribution").FailValue("must be one of " + ValidNames<Distribution>());
+    up.distribution = *dist;
+    up.source = p.String("source", std::string());
+    if (up.distribution == Distribution::kUniform) {
+      p.ExpectObject({"name", "distribution", "min", "max", "source"});
+      up.min = p.Number("min", std::nullopt);
+      up.max = p.Number("max", std::nullopt);
+      if (!(up.max > up.min)) p.At("max").FailValue("must be > min");
+    } else {
+      up.mean = p.Number("mean", std::nullopt);
+      up.std = p.Positive("std");
+      // Every quarter-car parameter has a lower limit (QuarterCarParams::Validate), which an
+      // untruncated normal crosses with some probability: the lower truncation is required.
+      if (!p.Has("min")) p.Fail("a normal distribution needs \"min\" (its lower truncation): every plant parameter has a lower limit");
+      up.min = p.Number("min", std::nullopt);
+      up.max = p.Has("max") ? p.Number("max", std::nullopt) : INFINITY;
+      if (!(up.max > up.min)) p.At("max").FailValue("must be > min");
+      // The truncated mass must not vanish in double precision.
+      const double lo = (up.min - up.mean) / up.std, hi = (up.max - up.mean) / up.std;
+      if (lo > 37 || hi < -37) p.Fail("the truncation [min, max] lies more than 37 standard deviations from the mean");
+    }
+    plant::QuarterCarParams at = *pr.quarter_car;
+    SetParam(at, up.param, up.min);
+    RequireValidParams(p.At("min"), at);
+    if (std::isfinite(up.max)) {
+      SetParam(at, up.param, up.max);
+      RequireValidParams(p.At("max"), at);
+    }
+    out.parameters.push_back(up);
+  }
+  return out;
+}
+
 Requirements ReadRequirements(const JsonNode& rq, const Problem& pr) {
-  rq.ExpectObject({"description", "objective", "combine", "constraints", "fixed_penalty"});
+  rq.ExpectObject({"description", "objective", "combine", "constraints", "fixed_penalty", "over_variants"});
   Requirements out;
+  if (auto ov = rq.Get("over_variants")) {
+    const auto agg = TryParse<VariantAggregate>(ov->String());
+    if (!agg) ov->FailValue("must be one of " + ValidNames<VariantAggregate>());
+    out.over_variants = *agg;
+    if (out.over_variants != VariantAggregate::kNominal && pr.variants.empty())
+      ov->FailValue("needs plant variants (/variants)");
+  }
   JsonNode obj = rq.At("objective");
   if (obj.Size() == 0) obj.Fail("must hold at least one term");
   for (size_t i = 0; i < obj.Size(); ++i) {
@@ -705,7 +870,7 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
   const Json j = ParseJsonText(text);
   JsonNode root(j, "", limits.max_abs_value);
   root.ExpectObject({"$schema", "name", "description", "source", "plant", "controller",
-                     "simulation", "scenarios", "requirements", "designs"});
+                     "simulation", "scenarios", "requirements", "designs", "variants", "uncertainty"});
   Problem pr;
   pr.name = root.At("name").String();
   RequireName(root.At("name"), pr.name);
@@ -858,6 +1023,11 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
                         "start_K", "max_evaluations", "max_wall_time_s", "xtol_rel", "ftol_rel", "seed",
                         "starts", "bound_factor", "start_spread", "initial_step"});
         out.tune = ReadTune(d, nz, P.num_inputs());
+      } else if (out.method == DesignMethod::kPareto) {
+        d.ExpectObject({"name", "method", "description", "objectives", "algorithm", "population", "generations",
+                        "points", "tuner", "local_algorithm", "start", "start_K", "max_evaluations",
+                        "max_wall_time_s", "xtol_rel", "ftol_rel", "seed", "bound_factor", "reference_point"});
+        out.pareto = ReadPareto(d, pr, nz, P.num_inputs());
       } else {
         d.ExpectObject({"name", "method", "description", "poles"});
         out.place = ReadPlace(d.At("poles"), nz);
@@ -868,16 +1038,30 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
   // Tuner starts must name an earlier closed-form design.
   for (size_t i = 0; i < pr.designs.size(); ++i) {
     const auto& d = pr.designs[i];
-    if (!d.tune || d.tune->start == "given") continue;
-    const auto* s = pr.FindDesign(d.tune->start);
+    const TuneSpec* t = d.tune ? &*d.tune : d.pareto ? &d.pareto->tune : nullptr;
+    if (!t || t->start == "given") continue;
+    const auto* s = pr.FindDesign(t->start);
     JsonNode at = root.At("designs").Index(i).At("start");
     if (!s) at.FailValue("must name a design of this problem or be \"given\" with start_K");
-    if (s->method == DesignMethod::kTune) at.FailValue("must name a closed-form design (given, lqr, place), not a tuner");
+    if (!IsClosedForm(s->method))
+      at.FailValue("must name a closed-form design (given, lqr, place), not a " + std::string(ToString(s->method)) + " design");
+    if (d.pareto && (s->method == DesignMethod::kGiven ? s->K : Eigen::MatrixXd()).size() > 0 && s->K.isZero(0))
+      at.FailValue("is a zero gain: a front varies the non-zero entries of its start gain");
   }
+  if (auto vs = root.Get("variants")) pr.variants = ReadVariants(*vs, pr);
+  if (auto u = root.Get("uncertainty")) pr.uncertainty = ReadUncertainty(*u, pr);
   if (auto rq = root.Get("requirements")) pr.requirements = ReadRequirements(*rq, pr);
-  for (size_t i = 0; i < pr.designs.size(); ++i)
+  if (pr.uncertainty && pr.requirements.objective.empty())
+    root.At("uncertainty").Fail("a Monte Carlo report needs /requirements (its yield is the share of samples meeting them)");
+  for (size_t i = 0; i < pr.designs.size(); ++i) {
     if (pr.designs[i].tune && pr.requirements.objective.empty())
       root.At("designs").Index(i).Fail("a tune design needs /requirements/objective");
+    if (pr.designs[i].tune && pr.designs[i].tune->algorithm == "ipopt" &&
+        pr.requirements.over_variants != VariantAggregate::kNominal)
+      root.At("designs").Index(i).At("algorithm").FailValue(
+          "optimises smooth surrogates of the nominal plant only: requirements over_variants \"" +
+          std::string(ToString(pr.requirements.over_variants)) + "\" need an NLopt or GT_ algorithm");
+  }
   return pr;
 }
 

@@ -179,6 +179,105 @@ OJson RequirementsJson(const RequirementsReport& r) {
                     {r.constraint_at_least[i] ? "min" : "max", Num(r.constraint_bounds[i])},
                     {"holds", static_cast<bool>(r.constraint_holds[i])}});
   o["constraints"] = cons;
+  if (!r.variants.empty()) {
+    o["over_variants"] = std::string(ToString(r.over_variants));
+    OJson vs = OJson::array();
+    for (size_t i = 0; i < r.variants.size(); ++i) {
+      OJson v = RequirementsJson(r.variants[i]);
+      OJson named;
+      named["name"] = r.variant_names[i];
+      for (auto it = v.begin(); it != v.end(); ++it) named[it.key()] = it.value();
+      vs.push_back(std::move(named));
+    }
+    o["variants"] = vs;
+    o["binding_variant"] = r.binding_variant >= 0 ? OJson(r.variant_names[r.binding_variant]) : OJson(nullptr);
+  }
+  return o;
+}
+
+OJson SummaryJson(const tune::MetricSummary& m) {
+  OJson o;
+  o["metric"] = m.label;
+  o["defined"] = m.defined;
+  o["mean"] = Num(m.mean);
+  o["min"] = Num(m.min);
+  o["p05"] = Num(m.p05);
+  o["p50"] = Num(m.p50);
+  o["p95"] = Num(m.p95);
+  o["max"] = Num(m.max);
+  return o;
+}
+
+// A front: every point named "<design>/<index>" (export takes that name), its gain, the
+// front's metrics and its constraint values.
+OJson ParetoJson(const std::string& design, const tune::ParetoFront& f) {
+  OJson o;
+  o["algorithm"] = std::string(ToString(f.algorithm));
+  o["status"] = f.status;
+  o["ok"] = f.ok;
+  if (f.interrupted) o["interrupted"] = true;
+  o["metrics"] = f.metrics;
+  o["constraint_metrics"] = f.constraints;
+  o["evaluations"] = f.evaluations;
+  o["feasible_evaluations"] = f.feasible_evaluations;
+  o["wall_time_s"] = Num(f.wall_time_s);
+  OJson ref = OJson::array();
+  for (double x : f.reference_point) ref.push_back(Num(x));
+  o["reference_point"] = ref;
+  o["hypervolume"] = Num(f.hypervolume);
+  o["chosen"] = f.chosen >= 0 ? OJson(design + "/" + std::to_string(f.chosen)) : OJson(nullptr);
+  OJson pts = OJson::array();
+  for (size_t i = 0; i < f.points.size(); ++i) {
+    const auto& p = f.points[i];
+    OJson q;
+    q["name"] = design + "/" + std::to_string(i);
+    q["K"] = Matrix(p.K);
+    OJson vals = OJson::array();
+    for (double x : p.f) vals.push_back(Num(x));
+    q["values"] = vals;
+    OJson cons = OJson::array();
+    for (size_t j = 0; j < p.value.constraint_values.size(); ++j)
+      cons.push_back({{"value", Num(p.value.constraint_values[j])}, {"bound", Num(p.value.constraint_bounds[j])}});
+    q["constraints"] = cons;
+    pts.push_back(std::move(q));
+  }
+  o["points"] = pts;
+  return o;
+}
+
+OJson RobustnessJson(const tune::RobustnessReport& r) {
+  OJson o;
+  o["samples"] = r.samples;
+  o["seed"] = r.seed;
+  o["parameters"] = r.parameter_names;
+  o["feasible"] = r.feasible;
+  o["unstable"] = r.unstable;
+  o["simulation_failed"] = r.failed;
+  o["yield"] = Num(r.yield);
+  o["yield_ci95"] = {Num(r.yield_low), Num(r.yield_high)};
+  o["objective"] = SummaryJson(r.objective);
+  OJson terms = OJson::array();
+  for (const auto& t : r.terms) terms.push_back(SummaryJson(t));
+  o["terms"] = terms;
+  OJson cons = OJson::array();
+  for (size_t j = 0; j < r.constraints.size(); ++j) {
+    OJson c = SummaryJson(r.constraints[j]);
+    c["holds_share"] = Num(r.constraint_hold_rate[j]);
+    cons.push_back(std::move(c));
+  }
+  o["constraints"] = cons;
+  if (r.worst_sample >= 0) {
+    OJson w;
+    w["sample"] = r.worst_sample;
+    OJson params;
+    for (size_t i = 0; i < r.parameter_names.size(); ++i) params[r.parameter_names[i]] = Num(r.worst_parameters[i]);
+    w["parameters"] = params;
+    w["objective"] = Num(r.worst_objective);
+    w["max_violation"] = Num(r.worst_max_violation);
+    o["worst"] = w;
+  }
+  o["wall_time_s"] = Num(r.wall_time_s);
+  if (r.cancelled) o["cancelled"] = true;
   return o;
 }
 
@@ -271,6 +370,8 @@ std::string ResultJson(const Problem& pr, const std::vector<DesignResult>& desig
     if (d.outcome) o["design_report"] = DesignReportJson(*d.outcome);
     if (d.requirements) o["requirements"] = RequirementsJson(*d.requirements);
     if (d.tuning) o["tuning"] = TuningJson(*d.tuning);
+    if (d.robustness) o["robustness"] = RobustnessJson(*d.robustness);
+    if (d.pareto) o["pareto"] = ParetoJson(d.name, *d.pareto);
     OJson poles = OJson::array();
     for (const auto& p : d.poles.poles) poles.push_back({Num(p.real()), Num(p.imag())});
     o["closed_loop_poles"] = poles;

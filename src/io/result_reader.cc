@@ -38,30 +38,44 @@ Problem ProblemOfResult(const nlohmann::json& result, const std::string& result_
   return pr;
 }
 
+// A design's entry, or a point of a pareto design's front ("<design>/<index>").
+const nlohmann::json* FindGainEntry(const nlohmann::json& result, const std::string& name, std::string* list) {
+  if (!result.contains("designs") || !result["designs"].is_array()) return nullptr;
+  for (const auto& d : result["designs"]) {
+    if (!d.is_object() || !d.contains("name") || !d["name"].is_string()) continue;
+    if (d["name"] == name) return &d;
+    *list += (list->empty() ? "" : ", ") + d["name"].get<std::string>();
+    if (d.contains("pareto") && d["pareto"].is_object() && d["pareto"].contains("points") &&
+        d["pareto"]["points"].is_array()) {
+      const auto& pts = d["pareto"]["points"];
+      for (const auto& p : pts)
+        if (p.is_object() && p.contains("name") && p["name"] == name) return &p;
+      if (!pts.empty()) *list += " (front points " + d["name"].get<std::string>() + "/0 .. /" + std::to_string(pts.size() - 1) + ")";
+    }
+  }
+  return nullptr;
+}
+
 Eigen::MatrixXd GainOfResult(const nlohmann::json& result, const std::string& result_path, const std::string& name) {
   std::string list;
-  if (result.contains("designs") && result["designs"].is_array())
-    for (const auto& d : result["designs"]) {
-      if (!d.is_object() || !d.contains("name") || !d["name"].is_string()) continue;
-      if (d["name"] == name) {
-        if (!d.contains("K") || !d["K"].is_array() || d["K"].empty() || !d["K"][0].is_array())
-          throw std::invalid_argument(result_path + ": design " + name + " has no gain K");
-        const auto& K = d["K"];
-        Eigen::MatrixXd M(K.size(), K[0].size());
-        for (size_t r = 0; r < K.size(); ++r) {
-          if (!K[r].is_array() || K[r].size() != K[0].size())
-            throw std::invalid_argument(result_path + ": design " + name + ": K is not a rectangular list of rows");
-          for (size_t j = 0; j < K[r].size(); ++j) {
-            if (!K[r][j].is_number())
-              throw std::invalid_argument(result_path + ": design " + name + ": K has a non-number");
-            M(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(j)) = K[r][j].get<double>();
-          }
-        }
-        return M;
-      }
-      list += (list.empty() ? "" : ", ") + d["name"].get<std::string>();
+  const nlohmann::json* found = FindGainEntry(result, name, &list);
+  if (!found)
+    throw std::invalid_argument("--design " + name + ": no such design in " + result_path + " (designs: " + list + ")");
+  const auto& d = *found;
+  if (!d.contains("K") || !d["K"].is_array() || d["K"].empty() || !d["K"][0].is_array())
+    throw std::invalid_argument(result_path + ": design " + name + " has no gain K");
+  const auto& K = d["K"];
+  Eigen::MatrixXd M(K.size(), K[0].size());
+  for (size_t r = 0; r < K.size(); ++r) {
+    if (!K[r].is_array() || K[r].size() != K[0].size())
+      throw std::invalid_argument(result_path + ": design " + name + ": K is not a rectangular list of rows");
+    for (size_t j = 0; j < K[r].size(); ++j) {
+      if (!K[r][j].is_number())
+        throw std::invalid_argument(result_path + ": design " + name + ": K has a non-number");
+      M(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(j)) = K[r][j].get<double>();
     }
-  throw std::invalid_argument("--design " + name + ": no such design in " + result_path + " (designs: " + list + ")");
+  }
+  return M;
 }
 
 }  // namespace

@@ -1,5 +1,11 @@
 #include "gaintune/job/job.h"
 
+#include "core/parallel.h"
+#include "gaintune/tune/pareto.h"
+#include "gaintune/tune/robustness.h"
+#include <algorithm>
+#include <functional>
+
 #include <chrono>
 #include <thread>
 #include <mutex>
@@ -185,6 +191,18 @@ std::vector<const DesignSpec*> Select(const Problem& pr, const std::vector<std::
 
 RequirementsReport Report(const tune::Objective& obj, const tune::CandidateValue& v) {
   RequirementsReport r;
+  r.over_variants = obj.problem().requirements.over_variants;
+  if (!v.variants.empty()) {
+    r.variant_names = obj.VariantNames();
+    for (const auto& part : v.variants) {
+      tune::CandidateValue one = part;
+      one.variants.clear();
+      RequirementsReport vr = Report(obj, one);
+      vr.over_variants = VariantAggregate::kNominal;
+      r.variants.push_back(std::move(vr));
+    }
+    r.binding_variant = v.binding_variant;
+  }
   r.objective = v.objective;
   r.feasible = v.feasible;
   r.term_labels = obj.TermLabels();
@@ -213,10 +231,21 @@ std::string RequirementsTable(const std::vector<DesignResult>& designs) {
     const auto& r = *d.requirements;
     os << "requirements " << std::left << std::setw(14) << d.name << std::right << " objective "
        << std::setw(10) << std::setprecision(5) << r.objective << (r.feasible ? "  feasible" : "  INFEASIBLE");
+    if (!r.variants.empty()) {
+      os << "  (" << ToString(r.over_variants) << " of " << r.variants.size() << " plants";
+      if (r.binding_variant >= 0) os << ", binding: " << r.variant_names[r.binding_variant];
+      os << ")";
+    }
     for (size_t i = 0; i < r.constraint_labels.size(); ++i)
       if (!r.constraint_holds[i])
         os << "\n    violated: " << r.constraint_labels[i] << " = " << r.constraint_values[i]
            << (r.constraint_at_least[i] ? " < " : " > ") << r.constraint_bounds[i];
+    if (d.robustness) {
+      const auto& m = *d.robustness;
+      os << "\n    Monte Carlo: yield " << std::setprecision(3) << 100 * m.yield << " % of " << m.samples
+         << " samples (95 % CI " << 100 * m.yield_low << " .. " << 100 * m.yield_high << " %), objective p50 "
+         << std::setprecision(5) << m.objective.p50 << " p95 " << m.objective.p95;
+    }
     if (d.tuning) {
       const tune::TuneResult& t = d.tuning->result;
       os << "\n    " << t.algorithm << " from " << d.tuning->start << ": " << t.status << ", "
@@ -263,18 +292,81 @@ SimulatePlan PlanSimulate(const Problem& pr, const JobSpec& spec, std::vector<st
     // Tuned designs come from a tune job; simulate all the others.
     std::vector<const DesignSpec*> closed;
     for (const auto* d : designs)
-      if (d->method != DesignMethod::kTune) closed.push_back(d);
+      if (IsClosedForm(d->method)) closed.push_back(d);
     if (closed.size() != designs.size())
-      notes->push_back("(tuner designs are computed by 'gaintune tune'; simulating the " +
+      notes->push_back("(tuner and pareto designs are computed by 'gaintune tune'; simulating the " +
                        std::to_string(closed.size()) + " closed-form designs)");
     designs = closed;
   }
   for (const auto* d : designs)
-    if (d->method == DesignMethod::kTune)
-      throw JobInputError("design " + d->name + " is tuned by optimisation: run 'gaintune tune'");
+    if (!IsClosedForm(d->method))
+      throw JobInputError("design " + d->name + " is found by optimisation (" + std::string(ToString(d->method)) +
+                          "): run 'gaintune tune'");
   for (const auto* d : designs) plan.outcomes.push_back(ComputeOrRefuse(pr, *d, notes));
   plan.designs = designs;
   return plan;
+}
+
+// The Monte Carlo report of every evaluated design over the problem's uncertain parameters.
+void AddRobustness(const Problem& pr, std::vector<DesignResult>& designs, const std::function<bool()>& cancelled) {
+  if (!pr.uncertainty || pr.requirements.objective.empty()) return;
+  for (auto& d : designs) {
+    if (!d.error.empty() || cancelled()) continue;
+    d.robustness = tune::MonteCarloReport(pr, d.K, HardwareThreads(), cancelled);
+  }
+}
+
+// The empirical distribution of each design's objective over the samples: plots/robustness.png.
+void PlotRobustness(Context& c, const std::vector<DesignResult>& designs, const std::function<bool()>& cancelled,
+                    io::OutputFiles& files) {
+  io::Panel panel;
+  panel.ylabel = "share of samples with objective <= x";
+  for (const auto& d : designs) {
+    if (!d.robustness || d.robustness->sample_objectives.empty()) continue;
+    std::vector<double> f = d.robustness->sample_objectives;
+    std::sort(f.begin(), f.end());
+    io::Curve curve;
+    curve.label = d.name;
+    curve.x.resize(static_cast<Eigen::Index>(f.size()));
+    curve.y.resize(static_cast<Eigen::Index>(f.size()));
+    for (size_t i = 0; i < f.size(); ++i) {
+      curve.x(i) = f[i];
+      curve.y(i) = static_cast<double>(i + 1) / static_cast<double>(f.size());
+    }
+    panel.curves.push_back(std::move(curve));
+  }
+  if (panel.curves.empty() || !io::PlottingAvailable() || cancelled()) return;
+  const std::string err = io::PutPlot(c.sink, "plots/robustness.png",
+                                      c.pr.name + ": objective over " + std::to_string(c.pr.uncertainty->samples) +
+                                          " Monte Carlo samples of the plant (empirical CDF)",
+                                      "objective", {panel}, 1, 1000, 600);
+  if (err.empty()) files.written.push_back("plots/robustness.png");
+  else files.warnings.push_back(err);
+}
+
+// Each pareto design's front, its first metric against its second: plots/pareto_<design>.png.
+void PlotFronts(Context& c, const std::vector<DesignResult>& designs, const std::function<bool()>& cancelled,
+                io::OutputFiles& files) {
+  for (const auto& d : designs) {
+    if (!d.pareto || d.pareto->points.empty() || !io::PlottingAvailable() || cancelled()) continue;
+    const auto& f = *d.pareto;
+    io::Panel panel;
+    panel.ylabel = f.metrics[1];
+    io::Curve curve;
+    curve.label = d.name + " (" + std::string(ToString(f.algorithm)) + ", " + std::to_string(f.points.size()) + " points)";
+    curve.x.resize(static_cast<Eigen::Index>(f.points.size()));
+    curve.y.resize(static_cast<Eigen::Index>(f.points.size()));
+    for (size_t i = 0; i < f.points.size(); ++i) {
+      curve.x(i) = f.points[i].f[0];
+      curve.y(i) = f.points[i].f[1];
+    }
+    panel.curves.push_back(std::move(curve));
+    const std::string rel = "plots/pareto_" + d.name + ".png";
+    const std::string err = io::PutPlot(c.sink, rel, c.pr.name + ": Pareto front of design " + d.name, f.metrics[0],
+                                        {panel}, 1, 1000, 600);
+    if (err.empty()) files.written.push_back(rel);
+    else files.warnings.push_back(err);
+  }
 }
 
 void RunSimulate(Context& c, const SimulatePlan& plan) {
@@ -316,7 +408,7 @@ TunePlan PlanTune(const Problem& pr, const JobSpec& spec, std::vector<std::strin
   plan.designs = Select(pr, spec.designs);
   // Closed-form designs first (tuners start from them).
   for (const auto& d : pr.designs)
-    if (d.method != DesignMethod::kTune) plan.closed[d.name] = ComputeOrRefuse(pr, d, notes);
+    if (IsClosedForm(d.method)) plan.closed[d.name] = ComputeOrRefuse(pr, d, notes);
   if (!pr.requirements.objective.empty()) {
     try {
       plan.objective = std::make_unique<tune::Objective>(pr);
@@ -347,22 +439,7 @@ TunePlan PlanTune(const Problem& pr, const JobSpec& spec, std::vector<std::strin
   return plan;
 }
 
-// Runs fn(0) .. fn(n - 1) on up to `threads` threads (the calling one among them), each index
-// once; fn must be safe to run concurrently for different indices.
-template <typename F>
-void ParallelFor(size_t n, unsigned threads, F&& fn) {
-  threads = static_cast<unsigned>(std::min<size_t>(std::max(1u, threads), n));
-  std::atomic<size_t> next{0};
-  auto loop = [&]() {
-    for (size_t i; (i = next.fetch_add(1)) < n;) fn(i);
-  };
-  std::vector<std::thread> pool;
-  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(loop);
-  loop();
-  for (auto& t : pool) t.join();
-}
-
-unsigned JobThreads() { return std::max(1u, std::thread::hardware_concurrency()); }
+unsigned JobThreads() { return HardwareThreads(); }
 
 void RunTune(Context& c, TunePlan& plan) {
   const Problem& pr = c.pr;
@@ -404,13 +481,42 @@ void RunTune(Context& c, TunePlan& plan) {
     tuned[i] = std::move(r);
     ran[i] = 1;
   });
+  // Pareto designs: each front on the cores' share left by the tuners (one thread each).
+  std::vector<const DesignSpec*> fronts;
+  for (const auto* d : plan.designs)
+    if (d->method == DesignMethod::kPareto) fronts.push_back(d);
+  std::vector<tune::ParetoFront> front(fronts.size());
+  ParallelFor(fronts.size(), JobThreads(), [&](size_t i) {
+    const DesignSpec* d = fronts[i];
+    const auto& ps = *d->pareto;
+    if (c.cancel.cancelled()) return;
+    c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
+    const Eigen::MatrixXd K0 = ps.tune.start == "given" ? ps.tune.start_K : plan.closed.at(ps.tune.start).K;
+    front[i] = tune::RunPareto(pr, ps, K0, c.cancel.flag());
+    Event e = DesignEvent(EventKind::kDesignFinished, d->name);
+    e.evaluations = front[i].evaluations;
+    e.feasible = !front[i].points.empty();
+    e.status = front[i].status;
+    c.emit.Emit(std::move(e));
+  });
   std::vector<std::pair<const DesignSpec*, Eigen::MatrixXd>> gains;
   std::map<std::string, TuningReport> tuning;
+  std::map<std::string, tune::ParetoFront> pareto;
   bool interrupted = false;
-  size_t ti = 0;
+  size_t ti = 0, fi = 0;
   for (const auto* d : plan.designs) {
-    if (d->method != DesignMethod::kTune) {
+    if (IsClosedForm(d->method)) {
       gains.emplace_back(d, plan.closed[d->name].K);
+      continue;
+    }
+    if (d->method == DesignMethod::kPareto) {
+      tune::ParetoFront& f = front[fi++];
+      if (f.interrupted || c.cancel.cancelled()) interrupted = true;
+      const auto& ps = *d->pareto;
+      Eigen::MatrixXd K = f.chosen >= 0 ? f.points[f.chosen].K
+                                        : (ps.tune.start == "given" ? ps.tune.start_K : plan.closed.at(ps.tune.start).K);
+      pareto[d->name] = std::move(f);
+      gains.emplace_back(d, K);
       continue;
     }
     const size_t i = ti++;
@@ -453,14 +559,19 @@ void RunTune(Context& c, TunePlan& plan) {
     const auto& [d, K] = gains[i];
     DesignResult r = std::move(evaluated[i]);
     r.description = d->description;
-    if (d->method != DesignMethod::kGiven && d->method != DesignMethod::kTune) r.outcome = plan.closed[d->name];
+    if (IsClosedForm(d->method) && d->method != DesignMethod::kGiven) r.outcome = plan.closed[d->name];
     if (plan.objective) r.requirements = Report(*plan.objective, plan.objective->Evaluate(K));
     if (tuning.count(d->name)) r.tuning = tuning[d->name];
+    if (pareto.count(d->name)) r.pareto = std::move(pareto[d->name]);
     c.result.designs.push_back(std::move(r));
   }
+  AddRobustness(pr, c.result.designs, cancelled);
+  if (cancelled()) return;
   io::RunInfo info;
   info.command = interrupted ? "tune (interrupted, checkpoint)" : "tune";
   auto files = io::WriteRunOutputs(pr, c.result.designs, info, c.sink, "result.json", cancelled);
+  PlotRobustness(c, c.result.designs, cancelled, files);
+  PlotFronts(c, c.result.designs, cancelled, files);
   // Convergence of every tuner: best objective against evaluations.
   io::Panel panel;
   panel.ylabel = "best objective";
@@ -508,7 +619,7 @@ bench::MethodBenchOptions BenchOptions(const Problem& pr, const JobSpec& spec) {
                         "/requirements/objective");
   if (!b.start.empty()) {
     const auto* d = pr.FindDesign(b.start);
-    if (!d || d->method == DesignMethod::kTune)
+    if (!d || !IsClosedForm(d->method))
       throw JobInputError("bench: start design '" + b.start + "' must be a closed-form design of the problem",
                           "/options/start");
   }
@@ -609,8 +720,8 @@ ExportPlan PlanExport(const Problem& pr, const JobSpec& spec) {
       throw JobInputError("--design " + x.design + ": no such design in the problem (designs: " + list + ")",
                           "/options/design");
     }
-    if (d->method == DesignMethod::kTune)
-      throw JobInputError("--design " + x.design + ": a tuned design's gain comes from a tune result; export that result",
+    if (!IsClosedForm(d->method))
+      throw JobInputError("--design " + x.design + ": a tuned or pareto design's gain comes from a tune result; export that result",
                           "/options/design");
     plan.K = ComputeOrRefuse(pr, *d).K;
   }
@@ -889,7 +1000,7 @@ JobResult RunJob(const Problem& pr, const JobSpec& spec, io::OutputSink& sink, c
 
 void CheckDesigns(const Problem& pr) {
   for (const auto& d : pr.designs)
-    if (d.method != DesignMethod::kTune) ComputeOrRefuse(pr, d);
+    if (IsClosedForm(d.method)) ComputeOrRefuse(pr, d);
 }
 
 std::map<std::string, tune::TunerCheckpoint> CheckpointsOfResult(const std::string& text) {

@@ -1,5 +1,7 @@
 #include "gaintune/tune/objective.h"
 
+#include "gaintune/core/variants.h"
+
 #include <algorithm>
 #include <cmath>
 #include <optional>
@@ -40,6 +42,18 @@ double SettlingOrPenalty(const metrics::Settling& s, double final_deviation, dou
   return NAN;
 }
 
+// Adds the engines of "a+b" not yet in *into ("exact+cvode").
+void AddEngines(const std::string& engines, std::string* into) {
+  size_t from = 0;
+  while (from < engines.size()) {
+    const size_t to = std::min(engines.find('+', from), engines.size());
+    const std::string e = engines.substr(from, to - from);
+    if (!e.empty() && ("+" + *into + "+").find("+" + e + "+") == std::string::npos)
+      *into += (into->empty() ? "" : "+") + e;
+    from = to + 1;
+  }
+}
+
 }  // namespace
 
 double CandidateValue::max_violation() const {
@@ -68,9 +82,22 @@ double PenalisedMetric(Metric metric, const metrics::OutputMetrics& m, double ho
   }
 }
 
+Objective::~Objective() = default;
+
 Objective::Objective(const Problem& problem) : problem_(problem), evaluator_(problem) {
   const auto& rq = problem_.requirements;
   if (rq.objective.empty()) throw std::invalid_argument("Objective: the problem's requirements have no objective terms");
+  if (rq.over_variants != VariantAggregate::kNominal) {
+    for (const auto& [name, params] : VariantSet(problem_)) {
+      variant_names_.push_back(name);
+      variant_problems_.push_back(std::make_unique<Problem>(ProblemWithParams(problem_, params)));
+      variant_objectives_.push_back(std::make_unique<Objective>(*variant_problems_.back()));
+    }
+    if (variant_names_.empty())
+      throw std::invalid_argument("Objective: requirements over variants need a quarter_car plant");
+    bounds_ = variant_objectives_.front()->bounds();
+    return;
+  }
   for (const auto& sc : problem_.scenarios) options_.push_back(OptionsFor(sc));
   std::vector<bool> need(problem_.scenarios.size(), false);
   auto mark = [&](const MetricRef& r) {
@@ -248,8 +275,67 @@ double Objective::Violation(size_t j, double value) const {
   return (problem_.requirements.constraints[j].at_least ? bounds_[j] - value : value - bounds_[j]) / scale;
 }
 
+CandidateValue Objective::EvaluateOverVariants(const Eigen::MatrixXd& K) {
+  CandidateValue v;
+  const bool worst = problem_.requirements.over_variants == VariantAggregate::kWorst;
+  const size_t nv = variant_objectives_.size();
+  v.variants.reserve(nv);
+  for (auto& o : variant_objectives_) v.variants.push_back(o->Evaluate(K));
+  const CandidateValue& first = v.variants.front();
+  const size_t nt = first.term_values.size(), nc = first.violations.size();
+  v.stable = v.feasible = true;
+  v.spectral_abscissa = -INFINITY;
+  v.objective = worst ? -INFINITY : 0.0;
+  v.term_values.assign(nt, 0.0);
+  v.constraint_values.assign(nc, NAN);
+  v.constraint_bounds.assign(nc, NAN);
+  v.violations.assign(nc, -INFINITY);
+  int worst_objective = 0, worst_violation = -1;
+  double largest_violation = kConstraintTolerance;
+  for (size_t i = 0; i < nv; ++i) {
+    const CandidateValue& c = v.variants[i];
+    v.stable = v.stable && c.stable;
+    v.feasible = v.feasible && c.feasible;
+    v.spectral_abscissa = std::max(v.spectral_abscissa, c.spectral_abscissa);
+    v.simulations += c.simulations;
+    if (c.simulation_failed && !v.simulation_failed) {
+      v.simulation_failed = true;
+      v.failure = variant_names_[i] + ": " + c.failure;
+    }
+    AddEngines(c.engines, &v.engines);
+    if (worst) {
+      if (c.objective > v.objective) {
+        v.objective = c.objective;
+        worst_objective = static_cast<int>(i);
+      }
+    } else {
+      v.objective += c.objective / static_cast<double>(nv);
+      for (size_t t = 0; t < nt; ++t) v.term_values[t] += c.term_values[t] / static_cast<double>(nv);
+    }
+    for (size_t j = 0; j < nc; ++j) {
+      if (c.violations[j] > v.violations[j]) {
+        v.violations[j] = c.violations[j];
+        v.constraint_values[j] = c.constraint_values[j];
+        v.constraint_bounds[j] = c.constraint_bounds[j];
+      }
+      if (c.violations[j] > largest_violation) {
+        largest_violation = c.violations[j];
+        worst_violation = static_cast<int>(i);
+      }
+    }
+  }
+  if (worst) v.term_values = v.variants[worst_objective].term_values;
+  v.binding_variant = worst_violation >= 0 ? worst_violation : (worst ? worst_objective : -1);
+  return v;
+}
+
 CandidateValue Objective::Evaluate(const Eigen::MatrixXd& K) {
   ++evaluations_;
+  if (!variant_objectives_.empty()) {
+    CandidateValue v = EvaluateOverVariants(K);
+    simulations_ += v.simulations;
+    return v;
+  }
   CandidateValue v;
   const auto& rq = problem_.requirements;
   std::fill(simulated_.begin(), simulated_.end(), false);

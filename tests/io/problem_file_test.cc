@@ -217,7 +217,7 @@ TEST(ProblemFile, CsvRoadIsInterpolated) {
 }
 
 TEST(ProblemFile, ShippedProblemsLoad) {
-  for (const char* f : {"problems/kubota-m110x.json", "problems/ctms-bus.json"}) {
+  for (const char* f : {"problems/kubota-m110x.json", "problems/kubota-m110x-robust.json", "problems/ctms-bus.json"}) {
     const Problem p = testing::LoadProblem(f);
     EXPECT_FALSE(p.source_sha256.empty());
     EXPECT_EQ(p.source_sha256.size(), 64u);

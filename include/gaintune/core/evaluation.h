@@ -14,7 +14,9 @@
 #include "gaintune/metrics/step_metrics.h"
 #include "gaintune/sim/closed_loop.h"
 #include "gaintune/sim/simulator.h"
+#include "gaintune/tune/pareto.h"
 #include "gaintune/tune/result.h"
+#include "gaintune/tune/robustness.h"
 
 namespace gaintune {
 
@@ -66,6 +68,12 @@ struct RequirementsReport {
   std::vector<double> constraint_values, constraint_bounds;
   std::vector<bool> constraint_at_least;  // true: value >= bound ("min"), else value <= bound
   std::vector<bool> constraint_holds;
+  // Requirements over plant variants: each variant's own report (nominal first) and the one that
+  // decides (Objective::Evaluate's binding_variant; -1: none, the mean).
+  VariantAggregate over_variants = VariantAggregate::kNominal;
+  std::vector<std::string> variant_names;
+  std::vector<RequirementsReport> variants;
+  int binding_variant = -1;
 };
 
 // How a tuner found its gain: the tuner's own result and what it was asked.
@@ -86,6 +94,8 @@ struct DesignResult {
   std::optional<DesignOutcome> outcome;       // how a closed-form design was computed
   std::optional<RequirementsReport> requirements;
   std::optional<TuningReport> tuning;
+  std::optional<tune::RobustnessReport> robustness;  // Monte Carlo over Problem::uncertainty
+  std::optional<tune::ParetoFront> pareto;           // a pareto design's front (K: its chosen point)
 };
 
 struct EvaluationOptions {

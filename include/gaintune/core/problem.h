@@ -2,10 +2,12 @@
 // downstream (evaluation, designs, tuners, export) reads this, never the JSON.
 #pragma once
 
+#include <cmath>
 #include <complex>
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -87,6 +89,9 @@ struct ConstraintSpec {
 struct Requirements {
   std::vector<ObjectiveTerm> objective;  // weighted sum (or max) of terms
   bool minmax = false;                   // true: max of the weighted terms
+  // Over the nominal plant and Problem::variants: the objective's max or mean, the constraints
+  // on every one (nominal: the nominal plant only).
+  VariantAggregate over_variants = VariantAggregate::kNominal;
   std::vector<ConstraintSpec> constraints;
   // When set, an unstable candidate, a failed simulation or an undefined objective term (a
   // response not settled within the horizon) scores exactly this instead of the graded
@@ -113,6 +118,20 @@ struct TuneSpec {
   std::optional<double> initial_step;
 };
 
+// A pareto design: the front of `objectives` (each minimised) under the requirements'
+// constraints (and over_variants: each metric's worst or mean over the plants).
+struct ParetoSpec {
+  std::vector<MetricRef> objectives;  // 2 or 3 (epsilon_constraint: 2)
+  ParetoAlgorithm algorithm = ParetoAlgorithm::kNsga2;
+  int population = 40;                // nsga2: a multiple of 4, >= 8
+  int generations = 50;               // nsga2
+  int points = 11;                    // epsilon_constraint: sweep points, anchors included (>= 3)
+  // Start design, seed, bound_factor (both methods); epsilon_constraint: the tuner algorithm and
+  // its max_evaluations per point.
+  TuneSpec tune;
+  std::vector<double> reference_point;  // hypervolume reference; empty: from the front
+};
+
 struct DesignSpec {
   std::string name;
   DesignMethod method = DesignMethod::kGiven;
@@ -121,6 +140,34 @@ struct DesignSpec {
   std::optional<LqrSpec> lqr;
   std::optional<PlaceSpec> place;
   std::optional<TuneSpec> tune;
+  std::optional<ParetoSpec> pareto;
+};
+
+// A named variant of a quarter-car plant: the nominal parameters with some overridden (a rear
+// implement adds sprung mass, a low tyre pressure lowers the tyre stiffness).
+struct PlantVariant {
+  std::string name;
+  std::string description;
+  std::string source;  // where its values come from, or the assumption made
+  std::vector<std::pair<QuarterCarParam, double>> params;
+};
+
+// An uncertain quarter-car parameter for Monte Carlo sampling.
+struct UncertainParameter {
+  QuarterCarParam param = QuarterCarParam::kSprungMass;
+  Distribution distribution = Distribution::kUniform;
+  double min = -INFINITY, max = INFINITY;  // uniform: the range; normal: the truncation (or +-inf)
+  double mean = 0, std = 0;                // normal only
+  std::string source;
+};
+
+// Monte Carlo robustness report settings: `samples` draws of the uncertain parameters (seeded,
+// reproducible on any machine) for every design.
+struct Uncertainty {
+  std::string description;
+  std::vector<UncertainParameter> parameters;
+  int samples = 200;
+  std::uint64_t seed = 1;
 };
 
 struct Problem {
@@ -139,6 +186,8 @@ struct Problem {
   std::vector<Scenario> scenarios;
   std::vector<DesignSpec> designs;
   Requirements requirements;
+  std::vector<PlantVariant> variants;      // quarter-car plants only; nominal is implicit
+  std::optional<Uncertainty> uncertainty;  // quarter-car plants only
 
   const DesignSpec* FindDesign(const std::string& name) const;
   const Scenario* FindScenario(const std::string& name) const;

@@ -13,7 +13,13 @@
 namespace gaintune {
 
 // How a design's gain is found.
-enum class DesignMethod { kGiven, kLqr, kPlace, kTune };
+enum class DesignMethod { kGiven, kLqr, kPlace, kTune, kPareto };
+// A gain computed from the problem alone (given, lqr, place): what tuners and fronts start from.
+inline bool IsClosedForm(DesignMethod m) {
+  return m == DesignMethod::kGiven || m == DesignMethod::kLqr || m == DesignMethod::kPlace;
+}
+// How a pareto design finds its front (tune/pareto.h).
+enum class ParetoAlgorithm { kNsga2, kEpsilonConstraint };
 
 // A tuner's optimiser. NLopt names are NLopt's own; GT_NELDERMEAD is gaintune's textbook
 // Nelder-Mead (tuner.h); ipopt is the interior-point tuner on smooth surrogates (ipopt_tuner.h).
@@ -32,6 +38,27 @@ enum class Algorithm {
 };
 
 enum class PlantType { kQuarterCar, kStateSpace };
+
+// A named parameter of the quarter-car plant (plant::QuarterCarParams), as variants and
+// uncertain parameters name it.
+enum class QuarterCarParam {
+  kSprungMass,
+  kUnsprungMass,
+  kSuspensionStiffness,
+  kSuspensionDamping,
+  kTyreStiffness,
+  kTyreDamping,
+  kGravity,
+};
+
+// How requirements stated over plant variants combine the variants ("over_variants"): the
+// nominal plant only, the worst variant (objective max over variants, every constraint on every
+// variant) or the mean objective (every constraint still on every variant).
+enum class VariantAggregate { kNominal, kWorst, kMean };
+
+// Distribution of an uncertain parameter: uniform on [min, max]; normal (mean, std), truncated to
+// [min, max] when given.
+enum class Distribution { kUniform, kNormal };
 
 // A scenario's input signal ("input": {"type": ...}).
 enum class InputType { kStep, kRampStep, kBump, kPulses, kBumps, kSine, kIso8608, kCsv };

@@ -25,13 +25,23 @@ inline constexpr double kConstraintTolerance = 1e-6;
 // that a local method is pulled back toward stability.
 inline constexpr double kUnstablePenalty = 1e6;
 
+// Requirements over plant variants (Requirements::over_variants worst or mean): every candidate
+// is evaluated on the nominal plant and on each variant (its own Problem and evaluation state,
+// its own relative_to bounds); the value's objective is the max or the mean of theirs, each
+// constraint reports the variant where it is most violated, and CandidateValue::variants holds
+// every variant's own value (binding_variant the one that decides).
 class Objective {
  public:
   // Evaluates the "relative_to" reference designs once to resolve their bounds.
   // Throws std::invalid_argument when the problem has no objective terms.
   explicit Objective(const Problem& problem);
+  ~Objective();
 
   CandidateValue Evaluate(const Eigen::MatrixXd& K);
+
+  // Variants evaluated per candidate: "nominal" then the problem's variants (empty when the
+  // requirements are on the nominal plant only).
+  const std::vector<std::string>& VariantNames() const { return variant_names_; }
 
   const Problem& problem() const { return problem_; }
   int num_constraints() const { return static_cast<int>(problem_.requirements.constraints.size()); }
@@ -57,6 +67,11 @@ class Objective {
   std::vector<ScenarioResult> results_;      // per scenario, reused
   std::vector<bool> simulated_;              // in this evaluation
   std::vector<double> bounds_;
+  // Over variants: one Objective per variant on a Problem it owns.
+  CandidateValue EvaluateOverVariants(const Eigen::MatrixXd& K);
+  std::vector<std::string> variant_names_;
+  std::vector<std::unique_ptr<Problem>> variant_problems_;
+  std::vector<std::unique_ptr<Objective>> variant_objectives_;
   long evaluations_ = 0;
   long simulations_ = 0;
 };

@@ -26,6 +26,11 @@ struct CandidateValue {
   bool feasible = false;                    // stable, simulated, every violation <= tolerance
   std::string engines;                      // engines that ran, e.g. "exact" or "exact+cvode"
   int simulations = 0;
+  // Requirements over plant variants: each variant's own value (nominal first, in
+  // Objective::VariantNames order) and the one that decides the objective (worst: the largest;
+  // mean: -1) or, when some constraint is violated, the one violating most.
+  std::vector<CandidateValue> variants;
+  int binding_variant = -1;
   double max_violation() const;
 };
 
