@@ -92,6 +92,39 @@ std::string BenchJson(const Problem& pr, const MethodBenchOptions& o, const Meth
                        {"runs_detail", runs}});
   }
   j["methods"] = methods;
+  if (!r.front_summary.empty()) {
+    OJson fronts = OJson::array();
+    for (const auto& [design, ref] : r.front_reference_points) {
+      OJson runs = OJson::array();
+      for (const auto& fr : r.front_runs) {
+        if (fr.design != design) continue;
+        runs.push_back({{"algorithm", ToString(fr.algorithm)},
+                        {"seed", fr.seed},
+                        {"status", fr.front.status},
+                        {"points", fr.front.points.size()},
+                        {"evaluations", fr.front.evaluations},
+                        {"feasible_evaluations", fr.front.feasible_evaluations},
+                        {"hypervolume", Num(fr.hypervolume)},
+                        {"wall_time_s", Num(fr.front.wall_time_s)}});
+      }
+      OJson summary = OJson::array();
+      for (const auto& sm : r.front_summary) {
+        if (sm.design != design) continue;
+        summary.push_back({{"algorithm", ToString(sm.algorithm)},
+                           {"runs", sm.runs},
+                           {"median_hypervolume", Num(sm.median_hypervolume)},
+                           {"min_hypervolume", Num(sm.min_hypervolume)},
+                           {"max_hypervolume", Num(sm.max_hypervolume)},
+                           {"median_points", Num(sm.median_points)},
+                           {"median_evaluations", Num(sm.median_evaluations)},
+                           {"median_wall_time_s", Num(sm.median_wall_time_s)}});
+      }
+      OJson rp = OJson::array();
+      for (double x : ref) rp.push_back(Num(x));
+      fronts.push_back({{"design", design}, {"reference_point", rp}, {"summary", summary}, {"runs", runs}});
+    }
+    j["fronts"] = fronts;
+  }
   OJson refs = OJson::array();
   for (const auto& ref : r.references)
     refs.push_back({{"design", ref.design}, {"method", ToString(ref.method)}, {"objective", Num(ref.value.objective)},
@@ -135,6 +168,17 @@ std::string BenchMarkdown(const Problem& pr, const MethodBenchOptions& o, const 
   for (const auto& ref : r.references)
     m << "| " << ref.design << " | " << ToString(ref.method) << " | " << Cell(ref.value.objective) << " | "
       << (ref.value.feasible ? "yes" : "no") << " |\n";
+  if (!r.front_summary.empty()) {
+    m << "\nPareto fronts (hypervolume against one reference point per design; NSGA-II with seeds 1.."
+      << o.seeds << " at about " << o.budget << " evaluations, the epsilon-constraint sweep with "
+      << "budget / (points + 2) evaluations per tuner run):\n\n"
+      << "| design | algorithm | runs | hypervolume median [min, max] | points | evaluations | wall time |\n"
+      << "|---|---|---|---|---|---|---|\n";
+    for (const auto& sm : r.front_summary)
+      m << "| " << sm.design << " | " << ToString(sm.algorithm) << " | " << sm.runs << " | " << Cell(sm.median_hypervolume, 5)
+        << " [" << Cell(sm.min_hypervolume, 5) << ", " << Cell(sm.max_hypervolume, 5) << "] | " << Cell(sm.median_points, 4)
+        << " | " << Cell(sm.median_evaluations, 6) << " | " << Seconds(sm.median_wall_time_s) << " |\n";
+  }
   if (!micro.empty()) {
     m << "\nMicro-benchmarks (median of " << micro_repetitions << " repetitions, this run):\n\n| kernel | median | what one call does |\n|---|---|---|\n";
     for (const auto& k : micro) m << "| " << k.name << " | " << Seconds(k.median_s) << " | " << k.description << " |\n";

@@ -102,11 +102,14 @@ std::string BenchRunKey(const BenchRun& run) { return std::string(ToString(run.m
 std::string BenchStartDesign(const Problem& pr, const MethodBenchOptions& options) {
   std::string name = options.start;
   if (name.empty()) {
-    for (const auto& d : pr.designs)
-      if (d.tune && d.tune->start != "given") {
-        name = d.tune->start;
+    // The first tuner's (or else front's) start design.
+    for (const auto& d : pr.designs) {
+      const TuneSpec* t = d.tune ? &*d.tune : d.pareto ? &d.pareto->tune : nullptr;
+      if (t && t->start != "given") {
+        name = t->start;
         break;
       }
+    }
     if (name.empty() && pr.FindDesign("lqr")) name = "lqr";
   }
   const DesignSpec* start = pr.FindDesign(name);
@@ -213,7 +216,75 @@ MethodBenchResult RunMethodBench(const Problem& pr, const MethodBenchOptions& op
     s.median_comfort_aw = Median(comfort);
     out.summary.push_back(s);
   }
+  RunFrontBench(pr, options, &out);
   return out;
+}
+
+void RunFrontBench(const Problem& pr, const MethodBenchOptions& options, MethodBenchResult* out) {
+  for (const auto& d : pr.designs) {
+    if (!d.pareto) continue;
+    if (options.stop && options.stop->load()) return;
+    const ParetoSpec& base = *d.pareto;
+    const Eigen::MatrixXd K0 =
+        base.tune.start == "given" ? base.tune.start_K : ComputeDesign(pr, *pr.FindDesign(base.tune.start)).K;
+    std::vector<FrontRun> runs;
+    for (int s = 1; s <= options.seeds; ++s) {
+      ParetoSpec spec = base;
+      spec.algorithm = ParetoAlgorithm::kNsga2;
+      spec.tune.seed = static_cast<std::uint64_t>(s);
+      spec.generations = static_cast<int>(std::max<long>(1, options.budget / spec.population - 1));
+      runs.push_back({d.name, spec.algorithm, spec.tune.seed, tune::RunPareto(pr, spec, K0, options.stop)});
+    }
+    if (base.objectives.size() == 2) {
+      ParetoSpec spec = base;
+      spec.algorithm = ParetoAlgorithm::kEpsilonConstraint;
+      spec.tune.max_evaluations = std::max<long>(1, options.budget / (spec.points + 2));
+      runs.push_back({d.name, spec.algorithm, spec.tune.seed, tune::RunPareto(pr, spec, K0, options.stop)});
+    }
+    // One reference point for every run of this design.
+    std::vector<double> ref = base.reference_point;
+    if (ref.empty()) {
+      const size_t nm = base.objectives.size();
+      std::vector<double> lo(nm, INFINITY), hi(nm, -INFINITY);
+      for (const auto& r : runs)
+        for (const auto& p : r.front.points)
+          for (size_t k = 0; k < nm; ++k) {
+            lo[k] = std::min(lo[k], p.f[k]);
+            hi[k] = std::max(hi[k], p.f[k]);
+          }
+      for (size_t k = 0; k < nm && std::isfinite(hi[k]); ++k)
+        ref.push_back(hi[k] + (hi[k] > lo[k] ? 0.1 * (hi[k] - lo[k]) : 0.1 * std::abs(hi[k]) + 1e-12));
+    }
+    for (auto& r : runs) {
+      std::vector<std::vector<double>> f;
+      for (const auto& p : r.front.points) f.push_back(p.f);
+      r.hypervolume = ref.size() == base.objectives.size() ? tune::Hypervolume(f, ref) : 0.0;
+    }
+    for (ParetoAlgorithm a : {ParetoAlgorithm::kNsga2, ParetoAlgorithm::kEpsilonConstraint}) {
+      FrontSummary sm;
+      sm.design = d.name;
+      sm.algorithm = a;
+      std::vector<double> hv, pts, ev, wall;
+      for (const auto& r : runs) {
+        if (r.algorithm != a) continue;
+        ++sm.runs;
+        hv.push_back(r.hypervolume);
+        pts.push_back(static_cast<double>(r.front.points.size()));
+        ev.push_back(static_cast<double>(r.front.evaluations));
+        wall.push_back(r.front.wall_time_s);
+      }
+      if (!sm.runs) continue;
+      sm.median_hypervolume = Median(hv);
+      sm.min_hypervolume = *std::min_element(hv.begin(), hv.end());
+      sm.max_hypervolume = *std::max_element(hv.begin(), hv.end());
+      sm.median_points = Median(pts);
+      sm.median_evaluations = Median(ev);
+      sm.median_wall_time_s = Median(wall);
+      out->front_summary.push_back(sm);
+    }
+    out->front_reference_points[d.name] = ref;
+    for (auto& r : runs) out->front_runs.push_back(std::move(r));
+  }
 }
 
 }  // namespace gaintune::bench

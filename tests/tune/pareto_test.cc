@@ -13,6 +13,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "gaintune/bench/method_bench.h"
 #include "gaintune/io/problem_file.h"
 #include "gaintune/tune/pareto.h"
 #include "test_util.h"
@@ -150,6 +151,29 @@ TEST(Pareto, BothMethodsFindTheSmoothClosedFormFront) {
   for (const ParetoFront* f : {&e, &g}) EXPECT_LT(f->hypervolume, hv * (1 + 1e-6));
   EXPECT_GT(e.hypervolume, 0.85 * hv);
   EXPECT_GT(g.hypervolume, 0.95 * hv);
+}
+
+TEST(Pareto, BenchComparesTheMethodsByHypervolumeOnOneReference) {
+  const Problem p = io::ParseProblem(TrackingFront("nsga2").dump(), ".");
+  bench::MethodBenchOptions o;
+  o.methods = {Algorithm::kLnCobyla};
+  o.seeds = 2;
+  o.budget = 640;
+  const bench::MethodBenchResult r = bench::RunMethodBench(p, o);
+  ASSERT_EQ(r.front_summary.size(), 2u);  // nsga2 (2 seeds), epsilon_constraint (1 run)
+  EXPECT_EQ(r.front_reference_points.at("front"), (std::vector<double>{0.25, 11}));  // the design's
+  ASSERT_EQ(r.front_runs.size(), 3u);
+  const double hv = TrackingHypervolume();
+  for (const auto& run : r.front_runs) {
+    EXPECT_LT(run.hypervolume, hv * (1 + 1e-6));
+    EXPECT_GT(run.hypervolume, 0.9 * hv) << ToString(run.algorithm) << " seed " << run.seed;
+    std::printf("%s seed %d: hypervolume %.5f (closed form %.5f), %zu points, %ld evaluations\n",
+                std::string(ToString(run.algorithm)).c_str(), static_cast<int>(run.seed), run.hypervolume, hv,
+                run.front.points.size(), run.front.evaluations);
+  }
+  // NSGA-II's budget: 640 / 32 - 1 = 19 generations after the first: 32 x 20 + 1 evaluations.
+  EXPECT_EQ(r.front_runs[0].front.evaluations, 32 * 20 + 1);
+  EXPECT_NE(r.front_runs[0].hypervolume, r.front_runs[1].hypervolume);  // two seeds, two runs
 }
 
 TEST(Pareto, BadSpecsAreRefusedWithTheirPath) {

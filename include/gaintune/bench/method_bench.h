@@ -15,6 +15,7 @@
 
 #include "gaintune/core/problem.h"
 #include "gaintune/core/vocabulary.h"
+#include "gaintune/tune/pareto.h"
 #include "gaintune/tune/tuner.h"
 
 namespace gaintune::bench {
@@ -64,6 +65,27 @@ struct ReferenceRow {
   tune::CandidateValue value;
 };
 
+// Fronts compared (the problem's pareto designs): each design's front by NSGA-II (seeds 1..seeds,
+// generations = budget / population - 1, so about `budget` evaluations) and, for two metrics, by
+// the epsilon-constraint sweep (max_evaluations = budget / (points + 2) per tuner run), every
+// front's hypervolume against one reference point per design: the design's reference_point, or
+// the nadir of all the runs' fronts plus a tenth of their range.
+struct FrontRun {
+  std::string design;
+  ParetoAlgorithm algorithm = ParetoAlgorithm::kNsga2;
+  std::uint64_t seed = 1;
+  tune::ParetoFront front;
+  double hypervolume = NAN;  // against the design's common reference point
+};
+
+struct FrontSummary {
+  std::string design;
+  ParetoAlgorithm algorithm = ParetoAlgorithm::kNsga2;
+  int runs = 0;
+  double median_hypervolume = NAN, min_hypervolume = NAN, max_hypervolume = NAN;
+  double median_points = NAN, median_evaluations = NAN, median_wall_time_s = NAN;
+};
+
 struct MethodBenchResult {
   std::string start_design;
   Eigen::MatrixXd start_K;
@@ -72,7 +94,14 @@ struct MethodBenchResult {
   std::vector<MethodSummary> summary;
   std::vector<ReferenceRow> references;
   std::vector<std::string> term_labels, constraint_labels;
+  std::vector<FrontRun> front_runs;
+  std::vector<FrontSummary> front_summary;
+  std::map<std::string, std::vector<double>> front_reference_points;  // by design
 };
+
+// The fronts part of the bench (filled into result by RunMethodBench; empty without pareto
+// designs).
+void RunFrontBench(const Problem& problem, const MethodBenchOptions& options, MethodBenchResult* result);
 
 MethodBenchResult RunMethodBench(const Problem& problem, const MethodBenchOptions& options);
 
