@@ -1,6 +1,7 @@
 #include "gaintune/job/job.h"
 
 #include "core/parallel.h"
+#include "gaintune/core/variants.h"
 #include "gaintune/tune/pareto.h"
 #include "gaintune/tune/robustness.h"
 #include <algorithm>
@@ -308,11 +309,18 @@ SimulatePlan PlanSimulate(const Problem& pr, const JobSpec& spec, std::vector<st
 }
 
 // The Monte Carlo report of every evaluated design over the problem's uncertain parameters.
-void AddRobustness(const Problem& pr, std::vector<DesignResult>& designs, const std::function<bool()>& cancelled) {
-  if (!pr.uncertainty || pr.requirements.objective.empty()) return;
+// Draws evaluated elsewhere (JobSpec::sample_values) are used when they cover every draw.
+void AddRobustness(const Problem& pr, const JobSpec& spec, std::vector<DesignResult>& designs,
+                   const std::function<bool()>& cancelled) {
+  if (!pr.uncertainty || pr.requirements.objective.empty() || !pr.quarter_car) return;
+  const std::vector<plant::QuarterCarParams> draws = SampleParams(*pr.quarter_car, *pr.uncertainty);
   for (auto& d : designs) {
     if (!d.error.empty() || cancelled()) continue;
-    d.robustness = tune::MonteCarloReport(pr, d.K, HardwareThreads(), cancelled);
+    const auto given = spec.sample_values.find(d.name);
+    if (given != spec.sample_values.end() && given->second.size() == draws.size())
+      d.robustness = tune::SummariseSamples(pr, draws, given->second);
+    else
+      d.robustness = tune::MonteCarloReport(pr, d.K, draws, HardwareThreads(), cancelled);
   }
 }
 
@@ -428,6 +436,18 @@ TunePlan PlanTune(const Problem& pr, const JobSpec& spec, std::vector<std::strin
       throw JobInputError("tuned_starts: design " + name + " has " + std::to_string(TaskStarts(*d->tune)) +
                           " starts, " + std::to_string(parts.size()) + " results were given");
   }
+  for (const auto& [name, f] : spec.pareto_fronts) {
+    const auto* d = pr.FindDesign(name);
+    if (!d || d->method != DesignMethod::kPareto)
+      throw JobInputError("pareto_fronts: " + name + " is not a pareto design of the problem");
+  }
+  for (const auto& [name, values] : spec.sample_values) {
+    const auto* d = pr.FindDesign(name);
+    if (!d) throw JobInputError("sample_values: " + name + " is not a design of the problem");
+    if (!pr.uncertainty || static_cast<int>(values.size()) != pr.uncertainty->samples)
+      throw JobInputError("sample_values: design " + name + " has " + std::to_string(values.size()) +
+                          " values, the problem draws " + std::to_string(pr.uncertainty ? pr.uncertainty->samples : 0));
+  }
   for (const auto& [name, ck] : spec.resume) {
     const auto* d = pr.FindDesign(name);
     if (!d || d->method != DesignMethod::kTune)
@@ -492,7 +512,8 @@ void RunTune(Context& c, TunePlan& plan) {
     if (c.cancel.cancelled()) return;
     c.emit.Emit(DesignEvent(EventKind::kDesignStarted, d->name));
     const Eigen::MatrixXd K0 = ps.tune.start == "given" ? ps.tune.start_K : plan.closed.at(ps.tune.start).K;
-    front[i] = tune::RunPareto(pr, ps, K0, c.cancel.flag());
+    const auto given = c.spec.pareto_fronts.find(d->name);
+    front[i] = given != c.spec.pareto_fronts.end() ? given->second : tune::RunPareto(pr, ps, K0, c.cancel.flag());
     Event e = DesignEvent(EventKind::kDesignFinished, d->name);
     e.evaluations = front[i].evaluations;
     e.feasible = !front[i].points.empty();
@@ -565,7 +586,7 @@ void RunTune(Context& c, TunePlan& plan) {
     if (pareto.count(d->name)) r.pareto = std::move(pareto[d->name]);
     c.result.designs.push_back(std::move(r));
   }
-  AddRobustness(pr, c.result.designs, cancelled);
+  AddRobustness(pr, c.spec, c.result.designs, cancelled);
   if (cancelled()) return;
   io::RunInfo info;
   info.command = interrupted ? "tune (interrupted, checkpoint)" : "tune";
@@ -840,11 +861,38 @@ std::vector<Task> PlanTasks(const Problem& pr, const JobSpec& spec) {
     if (d->method != DesignMethod::kTune || spec.resume.count(d->name) || spec.tuned_starts.count(d->name)) continue;
     for (int s = 0; s < TaskStarts(*d->tune); ++s) tasks.push_back({d->name, s});
   }
+  for (const auto* d : plan.designs) {
+    if (d->method != DesignMethod::kPareto || spec.pareto_fronts.count(d->name)) continue;
+    Task t;
+    t.kind = TaskKind::kParetoFront;
+    t.design = d->name;
+    tasks.push_back(t);
+  }
+  // The Monte Carlo draws of the closed-form designs, in chunks (the gains of the others come
+  // from tasks: their reports are made when the job is assembled).
+  if (pr.uncertainty && !pr.requirements.objective.empty()) {
+    const int chunks = (pr.uncertainty->samples + tune::kSamplesPerTask - 1) / tune::kSamplesPerTask;
+    for (const auto* d : plan.designs) {
+      if (!IsClosedForm(d->method) || spec.sample_values.count(d->name)) continue;
+      for (int k = 0; k < chunks; ++k) {
+        Task t;
+        t.kind = TaskKind::kSamples;
+        t.design = d->name;
+        t.start = k;
+        tasks.push_back(t);
+      }
+    }
+  }
   return tasks;
 }
 
 std::string TaskKey(const Task& t) {
-  if (t.kind == TaskKind::kBenchRun) return "bench/" + bench::BenchRunKey({t.method, t.seed});
+  switch (t.kind) {
+    case TaskKind::kBenchRun: return "bench/" + bench::BenchRunKey({t.method, t.seed});
+    case TaskKind::kParetoFront: return "front:" + t.design;
+    case TaskKind::kSamples: return "samples:" + t.design + "/" + std::to_string(t.start);
+    case TaskKind::kTunerStart: break;
+  }
   return t.design + "/" + std::to_string(t.start);
 }
 
@@ -854,6 +902,28 @@ std::optional<Task> ParseTaskKey(const std::string& key) {
     *v = std::stoull(s);
     return true;
   };
+  if (key.rfind("front:", 0) == 0) {
+    Task t;
+    t.kind = TaskKind::kParetoFront;
+    t.design = key.substr(6);
+    if (t.design.empty() || t.design.find_first_of("/:") != std::string::npos) return std::nullopt;
+    return t;
+  }
+  const bool samples = key.rfind("samples:", 0) == 0;
+  const std::string rest = samples ? key.substr(8) : key;
+  if (rest.find(':') != std::string::npos) return std::nullopt;
+  if (samples) {
+    const auto slash = rest.find('/');
+    unsigned long long n = 0;
+    if (slash == std::string::npos || slash == 0 || rest.find('/', slash + 1) != std::string::npos ||
+        !number(rest.substr(slash + 1), &n) || n > 100000)
+      return std::nullopt;
+    Task t;
+    t.kind = TaskKind::kSamples;
+    t.design = rest.substr(0, slash);
+    t.start = static_cast<int>(n);
+    return t;
+  }
   const auto last = key.rfind('/');
   if (last == std::string::npos || last == 0) return std::nullopt;
   unsigned long long n = 0;
@@ -888,6 +958,8 @@ tune::TuneResult RunTask(const Problem& pr, const JobSpec& spec, const Task& tas
       throw JobInputError(pr.source_path + ": " + e.what());
     }
   }
+  if (task.kind != TaskKind::kTunerStart)
+    throw JobInputError("task " + TaskKey(task) + ": its result is not a tuner's (run it with RunTaskToJson)");
   if (spec.kind != JobKind::kTune) throw JobInputError("task " + TaskKey(task) + ": only tune jobs have tuner starts");
   const DesignSpec* d = pr.FindDesign(task.design);
   if (!d || d->method != DesignMethod::kTune)
@@ -920,6 +992,50 @@ tune::TuneResult RunTask(const Problem& pr, const JobSpec& spec, const Task& tas
   return TaskStarts(t) == 1 && t.starts <= 1
              ? tune::RunTuner(*objective, t, K0, report, cancel.flag())
              : tune::RunTunerStart(*objective, t, K0, task.start, report, cancel.flag());
+}
+
+TaskOutput RunTaskToJson(const Problem& pr, const JobSpec& spec, const Task& task, const ProgressSink& progress,
+                         const CancellationToken& cancel) {
+  TaskOutput out;
+  if (task.kind == TaskKind::kTunerStart || task.kind == TaskKind::kBenchRun) {
+    const tune::TuneResult r = RunTask(pr, spec, task, progress, cancel);
+    out.json = TuneResultToJson(r);
+    out.interrupted = r.interrupted;
+    out.evaluations = r.evaluations;
+    return out;
+  }
+  if (spec.kind != JobKind::kTune) throw JobInputError("task " + TaskKey(task) + ": only tune jobs have it");
+  const DesignSpec* d = pr.FindDesign(task.design);
+  if (task.kind == TaskKind::kParetoFront) {
+    if (!d || !d->pareto) throw JobInputError("task " + TaskKey(task) + ": " + task.design + " is not a pareto design of the problem");
+    const TuneSpec& t = d->pareto->tune;
+    Eigen::MatrixXd K0 = t.start_K;
+    if (t.start != "given") {
+      const DesignSpec* from = pr.FindDesign(t.start);
+      if (!from) throw JobInputError("task " + TaskKey(task) + ": no start design " + t.start);
+      K0 = ComputeOrRefuse(pr, *from).K;
+    }
+    const tune::ParetoFront f = tune::RunPareto(pr, *d->pareto, K0, cancel.flag());
+    out.json = ParetoFrontToJson(f);
+    out.interrupted = f.interrupted || cancel.cancelled();
+    out.evaluations = f.evaluations;
+    return out;
+  }
+  // kSamples: a chunk of a closed-form design's Monte Carlo draws.
+  if (!d || !IsClosedForm(d->method)) throw JobInputError("task " + TaskKey(task) + ": " + task.design + " is not a closed-form design of the problem");
+  if (!pr.uncertainty || pr.requirements.objective.empty() || !pr.quarter_car)
+    throw JobInputError("task " + TaskKey(task) + ": the problem has no Monte Carlo report (uncertainty and requirements)");
+  const std::vector<plant::QuarterCarParams> draws = SampleParams(*pr.quarter_car, *pr.uncertainty);
+  const size_t begin = static_cast<size_t>(task.start) * tune::kSamplesPerTask;
+  if (task.start < 0 || begin >= draws.size())
+    throw JobInputError("task " + TaskKey(task) + ": the report has " + std::to_string(draws.size()) + " draws");
+  const size_t end = std::min(draws.size(), begin + tune::kSamplesPerTask);
+  const std::vector<tune::CandidateValue> values =
+      tune::EvaluateSamples(pr, ComputeOrRefuse(pr, *d).K, draws, begin, end, JobThreads(), [&]() { return cancel.cancelled(); });
+  out.interrupted = values.size() < end - begin;
+  out.json = SampleValuesToJson(values);
+  out.evaluations = static_cast<long>(values.size());
+  return out;
 }
 
 JobResult RunJob(const Problem& pr, const JobSpec& spec, io::OutputSink& sink, const ProgressSink& progress,

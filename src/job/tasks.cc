@@ -85,10 +85,7 @@ tune::TunerCheckpoint ReadCheckpoint(const Json& j) {
   return c;
 }
 
-}  // namespace
-
-std::string TuneResultToJson(const tune::TuneResult& r) {
-  const tune::CandidateValue& v = r.value;
+Json ValueJson(const tune::CandidateValue& v) {
   Json value = {{"objective", D(v.objective)},
                 {"term_values", Ds(v.term_values)},
                 {"constraint_values", Ds(v.constraint_values)},
@@ -101,6 +98,107 @@ std::string TuneResultToJson(const tune::TuneResult& r) {
                 {"feasible", v.feasible},
                 {"engines", v.engines},
                 {"simulations", v.simulations}};
+  if (!v.variants.empty()) {
+    Json parts = Json::array();
+    for (const auto& part : v.variants) parts.push_back(ValueJson(part));
+    value["variants"] = parts;
+    value["binding_variant"] = v.binding_variant;
+  }
+  return value;
+}
+tune::CandidateValue ReadValue(const Json& v) {
+  tune::CandidateValue out;
+  out.objective = ReadD(v.at("objective"));
+  out.term_values = ReadDs(v.at("term_values"));
+  out.constraint_values = ReadDs(v.at("constraint_values"));
+  out.constraint_bounds = ReadDs(v.at("constraint_bounds"));
+  out.violations = ReadDs(v.at("violations"));
+  out.stable = v.at("stable").get<bool>();
+  out.simulation_failed = v.at("simulation_failed").get<bool>();
+  out.failure = v.at("failure").get<std::string>();
+  out.spectral_abscissa = ReadD(v.at("spectral_abscissa"));
+  out.feasible = v.at("feasible").get<bool>();
+  out.engines = v.at("engines").get<std::string>();
+  out.simulations = v.at("simulations").get<int>();
+  if (v.contains("variants")) {
+    for (const auto& part : v.at("variants")) out.variants.push_back(ReadValue(part));
+    out.binding_variant = v.at("binding_variant").get<int>();
+  }
+  return out;
+}
+
+// Parses a task result document of `format`, turning any reading error into a JobInputError.
+template <typename F>
+auto ReadDocument(const std::string& text, const char* format, F&& read) {
+  try {
+    const Json j = Json::parse(text);
+    if (j.at("format") != format) throw std::invalid_argument(std::string("format is not ") + format);
+    return read(j);
+  } catch (const JobInputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw JobInputError(std::string("a task result that cannot be read: ") + e.what());
+  }
+}
+
+}  // namespace
+
+std::string ParetoFrontToJson(const tune::ParetoFront& f) {
+  Json points = Json::array();
+  for (const auto& p : f.points) points.push_back({{"K", Matrix(p.K)}, {"f", Ds(p.f)}, {"value", ValueJson(p.value)}});
+  return Json{{"format", "gaintune.pareto_front.v1"},
+              {"algorithm", std::string(ToString(f.algorithm))},
+              {"metrics", f.metrics},
+              {"constraints", f.constraints},
+              {"points", points},
+              {"reference_point", Ds(f.reference_point)},
+              {"hypervolume", D(f.hypervolume)},
+              {"chosen", f.chosen},
+              {"evaluations", f.evaluations},
+              {"feasible_evaluations", f.feasible_evaluations},
+              {"wall_time_s", D(f.wall_time_s)},
+              {"status", f.status},
+              {"ok", f.ok},
+              {"interrupted", f.interrupted}}
+      .dump();
+}
+
+tune::ParetoFront ParetoFrontFromJson(const std::string& text) {
+  return ReadDocument(text, "gaintune.pareto_front.v1", [](const Json& j) {
+    tune::ParetoFront f;
+    f.algorithm = Parse<ParetoAlgorithm>(j.at("algorithm").get<std::string>());
+    f.metrics = j.at("metrics").get<std::vector<std::string>>();
+    f.constraints = j.at("constraints").get<std::vector<std::string>>();
+    for (const auto& p : j.at("points")) f.points.push_back({ReadMatrix(p.at("K")), ReadDs(p.at("f")), ReadValue(p.at("value"))});
+    f.reference_point = ReadDs(j.at("reference_point"));
+    f.hypervolume = ReadD(j.at("hypervolume"));
+    f.chosen = j.at("chosen").get<int>();
+    f.evaluations = j.at("evaluations").get<long>();
+    f.feasible_evaluations = j.at("feasible_evaluations").get<long>();
+    f.wall_time_s = ReadD(j.at("wall_time_s"));
+    f.status = j.at("status").get<std::string>();
+    f.ok = j.at("ok").get<bool>();
+    f.interrupted = j.at("interrupted").get<bool>();
+    return f;
+  });
+}
+
+std::string SampleValuesToJson(const std::vector<tune::CandidateValue>& values) {
+  Json a = Json::array();
+  for (const auto& v : values) a.push_back(ValueJson(v));
+  return Json{{"format", "gaintune.sample_values.v1"}, {"values", a}}.dump();
+}
+
+std::vector<tune::CandidateValue> SampleValuesFromJson(const std::string& text) {
+  return ReadDocument(text, "gaintune.sample_values.v1", [](const Json& j) {
+    std::vector<tune::CandidateValue> out;
+    for (const auto& v : j.at("values")) out.push_back(ReadValue(v));
+    return out;
+  });
+}
+
+std::string TuneResultToJson(const tune::TuneResult& r) {
+  const Json value = ValueJson(r.value);
   Json history = Json::array();
   for (const auto& h : r.history) history.push_back({h.evaluation, D(h.best_objective), h.feasible});
   Json j = {{"format", "gaintune.tune_result.v1"},
@@ -133,19 +231,7 @@ tune::TuneResult TuneResultFromJson(const std::string& text) {
     r.ok = j.at("ok").get<bool>();
     r.interrupted = j.at("interrupted").get<bool>();
     r.K = ReadMatrix(j.at("K"));
-    const Json& v = j.at("value");
-    r.value.objective = ReadD(v.at("objective"));
-    r.value.term_values = ReadDs(v.at("term_values"));
-    r.value.constraint_values = ReadDs(v.at("constraint_values"));
-    r.value.constraint_bounds = ReadDs(v.at("constraint_bounds"));
-    r.value.violations = ReadDs(v.at("violations"));
-    r.value.stable = v.at("stable").get<bool>();
-    r.value.simulation_failed = v.at("simulation_failed").get<bool>();
-    r.value.failure = v.at("failure").get<std::string>();
-    r.value.spectral_abscissa = ReadD(v.at("spectral_abscissa"));
-    r.value.feasible = v.at("feasible").get<bool>();
-    r.value.engines = v.at("engines").get<std::string>();
-    r.value.simulations = v.at("simulations").get<int>();
+    r.value = ReadValue(j.at("value"));
     r.feasible = j.at("feasible").get<bool>();
     r.evaluations = j.at("evaluations").get<long>();
     r.simulations = j.at("simulations").get<long>();

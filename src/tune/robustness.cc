@@ -38,31 +38,28 @@ RobustnessReport MonteCarloReport(const Problem& problem, const Eigen::MatrixXd&
                                   const std::function<bool()>& cancelled) {
   if (!problem.uncertainty || !problem.quarter_car)
     throw std::invalid_argument("MonteCarloReport: the problem has no uncertain parameters");
-  RobustnessReport r = MonteCarloReport(problem, K, SampleParams(*problem.quarter_car, *problem.uncertainty),
-                                        threads, cancelled);
-  r.seed = problem.uncertainty->seed;
-  return r;
+  return MonteCarloReport(problem, K, SampleParams(*problem.quarter_car, *problem.uncertainty), threads, cancelled);
 }
 
-RobustnessReport MonteCarloReport(const Problem& problem, const Eigen::MatrixXd& K,
-                                  const std::vector<plant::QuarterCarParams>& samples, unsigned threads,
-                                  const std::function<bool()>& cancelled) {
+std::vector<CandidateValue> EvaluateSamples(const Problem& problem, const Eigen::MatrixXd& K,
+                                            const std::vector<plant::QuarterCarParams>& samples, size_t begin,
+                                            size_t end, unsigned threads, const std::function<bool()>& cancelled) {
   if (problem.requirements.objective.empty())
     throw std::invalid_argument("MonteCarloReport: the problem has no requirements to judge the samples by");
-  const auto t0 = std::chrono::steady_clock::now();
-  const size_t n = samples.size();
-  std::vector<CandidateValue> values(n);
-  std::vector<char> done(n, 0);
+  end = std::min(end, samples.size());
+  begin = std::min(begin, end);
+  std::vector<CandidateValue> values(end - begin);
+  std::vector<char> done(values.size(), 0);
   std::atomic<bool> stop{false};
-  ParallelFor(n, threads, [&](size_t i) {
+  ParallelFor(values.size(), threads, [&](size_t k) {
     if (stop.load() || (cancelled && cancelled())) {
       stop = true;
       return;
     }
     try {
-      const Problem sp = ProblemWithParams(problem, samples[i]);
+      const Problem sp = ProblemWithParams(problem, samples[begin + k]);
       Objective objective(sp);
-      values[i] = objective.Evaluate(K);
+      values[k] = objective.Evaluate(K);
     } catch (const std::exception& e) {
       // A sample that cannot be judged (its reference design has no value for a relative bound,
       // invalid parameters): counted as failed, never a crash of the report.
@@ -74,22 +71,32 @@ RobustnessReport MonteCarloReport(const Problem& problem, const Eigen::MatrixXd&
       v.constraint_values.assign(problem.requirements.constraints.size(), NAN);
       v.constraint_bounds.assign(problem.requirements.constraints.size(), NAN);
       v.violations.assign(problem.requirements.constraints.size(), INFINITY);
-      values[i] = std::move(v);
+      values[k] = std::move(v);
     }
-    done[i] = 1;
+    done[k] = 1;
   });
+  // A cancelled run keeps the draws evaluated before the first one that was not.
+  size_t n = 0;
+  while (n < done.size() && done[n]) ++n;
+  values.resize(n);
+  return values;
+}
+
+RobustnessReport SummariseSamples(const Problem& problem, const std::vector<plant::QuarterCarParams>& samples,
+                                  const std::vector<CandidateValue>& values) {
   RobustnessReport r;
-  r.cancelled = stop.load();
-  if (problem.uncertainty)
+  r.cancelled = values.size() < samples.size();
+  if (problem.uncertainty) {
+    r.seed = problem.uncertainty->seed;
     for (const auto& up : problem.uncertainty->parameters) r.parameter_names.emplace_back(ToString(up.param));
+  }
   const size_t nt = problem.requirements.objective.size(), nc = problem.requirements.constraints.size();
   std::vector<double> objective;
   std::vector<std::vector<double>> terms(nt), constraints(nc);
   std::vector<long> holds(nc, 0);
   double worst_key = -INFINITY;
   bool worst_infeasible = false;
-  for (size_t i = 0; i < n; ++i) {
-    if (!done[i]) continue;
+  for (size_t i = 0; i < values.size() && i < samples.size(); ++i) {
     const CandidateValue& v = values[i];
     ++r.samples;
     if (!v.stable && !v.simulation_failed) ++r.unstable;
@@ -98,10 +105,10 @@ RobustnessReport MonteCarloReport(const Problem& problem, const Eigen::MatrixXd&
     objective.push_back(v.objective);
     r.sample_objectives.push_back(v.objective);
     r.sample_feasible.push_back(v.feasible);
-    for (size_t t = 0; t < nt; ++t) terms[t].push_back(v.term_values[t]);
+    for (size_t t = 0; t < nt; ++t) terms[t].push_back(t < v.term_values.size() ? v.term_values[t] : NAN);
     for (size_t j = 0; j < nc; ++j) {
-      constraints[j].push_back(v.constraint_values[j]);
-      if (v.violations[j] <= kConstraintTolerance) ++holds[j];
+      constraints[j].push_back(j < v.constraint_values.size() ? v.constraint_values[j] : NAN);
+      if (j < v.violations.size() && v.violations[j] <= kConstraintTolerance) ++holds[j];
     }
     // Worst: any infeasible sample outranks every feasible one; among infeasible ones the
     // largest violation, among feasible ones the largest objective.
@@ -126,6 +133,15 @@ RobustnessReport MonteCarloReport(const Problem& problem, const Eigen::MatrixXd&
     r.constraints.push_back(Summarise(problem.requirements.constraints[j].ref.Label(), constraints[j]));
     r.constraint_hold_rate.push_back(r.samples ? static_cast<double>(holds[j]) / r.samples : 0.0);
   }
+  return r;
+}
+
+RobustnessReport MonteCarloReport(const Problem& problem, const Eigen::MatrixXd& K,
+                                  const std::vector<plant::QuarterCarParams>& samples, unsigned threads,
+                                  const std::function<bool()>& cancelled) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<CandidateValue> values = EvaluateSamples(problem, K, samples, 0, samples.size(), threads, cancelled);
+  RobustnessReport r = SummariseSamples(problem, samples, values);
   r.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <filesystem>
 #include <limits>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -232,11 +233,11 @@ class Worker {
       RunAssembly(t, rq, token, lost, progress, t0);
       return;
     }
-    tune::TuneResult r;
+    job::TaskOutput r;
     try {
       const std::optional<job::Task> task = job::ParseTaskKey(t.key);
       if (!task) throw std::runtime_error("not a task this gaintune knows");
-      r = job::RunTask(rq.problem, rq.spec, *task, progress, token);
+      r = job::RunTaskToJson(rq.problem, rq.spec, *task, progress, token);
     } catch (const std::exception& e) {
       Event(t.job_id, {{"kind", "job_failed"}, {"status", "failed"}, {"message", "task " + t.key + ": " + e.what()}});
       store_->FinishJob(t.job_id, store::JobState::kFailed, "task " + t.key + ": " + e.what(), "");
@@ -252,7 +253,7 @@ class Worker {
       return;
     }
     bool stored = false;
-    const std::string text = job::TuneResultToJson(r);
+    const std::string& text = r.json;
     if (!Persist("a task's result", [&]() { return queue_->CompleteTask(t, text); }, &stored)) return;
     Log("job " + t.job_id + ": task " + t.key + (stored ? " done" : " done but not stored (handed on meanwhile)") +
         " in " + std::to_string(std::chrono::duration<double>(Clock::now() - t0).count()) + " s, " +
@@ -264,6 +265,7 @@ class Worker {
                    const std::atomic<bool>& lost, const Progress& progress, Clock::time_point t0) {
     job::JobSpec spec = rq.spec;
     std::string error;
+    std::map<std::string, std::map<int, std::vector<tune::CandidateValue>>> chunks;  // design -> chunk -> values
     try {
       for (const auto& [key, text] : queue_->TaskResults(t.job_id)) {
         const std::optional<job::Task> task = job::ParseTaskKey(key);
@@ -272,11 +274,26 @@ class Worker {
           spec.bench_runs[key.substr(key.find('/') + 1)] = job::TuneResultFromJson(text);
           continue;
         }
+        if (task->kind == job::TaskKind::kParetoFront) {
+          spec.pareto_fronts[task->design] = job::ParetoFrontFromJson(text);
+          continue;
+        }
+        if (task->kind == job::TaskKind::kSamples) {
+          chunks[task->design][task->start] = job::SampleValuesFromJson(text);
+          continue;
+        }
         const DesignSpec* d = rq.problem.FindDesign(task->design);
         if (!d || !d->tune) throw std::runtime_error("task " + key + " is not a tuner start of the problem");
         auto& parts = spec.tuned_starts[task->design];
         parts.resize(static_cast<size_t>(job::TaskStarts(*d->tune)));
         parts.at(static_cast<size_t>(task->start)) = job::TuneResultFromJson(text);
+      }
+      // The chunks of each design's Monte Carlo draws, in draw order.
+      for (auto& [design, parts] : chunks) {
+        std::vector<tune::CandidateValue> all;
+        for (auto& [k, values] : parts) all.insert(all.end(), values.begin(), values.end());
+        if (rq.problem.uncertainty && static_cast<int>(all.size()) == rq.problem.uncertainty->samples)
+          spec.sample_values[design] = std::move(all);  // else the assembly draws them itself
       }
     } catch (const std::exception& e) {
       error = e.what();

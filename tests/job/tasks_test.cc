@@ -104,6 +104,101 @@ TEST(Tasks, ATuneJobIsItsStartsRunAnywhereAndAssembled) {
   EXPECT_EQ(checked, 3);
 }
 
+// The paper's quarter car over two plants, with a tuner, a front and a Monte Carlo report: every
+// kind of task (tuner starts, the front, chunks of the closed-form designs' draws).
+Problem RobustProblem() {
+  Json j = {
+      {"name", "robust-tasks"},
+      {"plant",
+       {{"type", "quarter_car"},
+        {"params",
+         {{"sprung_mass_kg", 700},
+          {"unsprung_mass_kg", 90},
+          {"suspension_stiffness_N_per_m", 62000},
+          {"suspension_damping_Ns_per_m", 500},
+          {"tyre_stiffness_N_per_m", 570000},
+          {"tyre_damping_Ns_per_m", 22500}}}}},
+      {"controller", {{"integral_of", {"suspension_deflection"}}}},
+      {"simulation", {{"horizon_s", 3}, {"output_step_s", 0.001}, {"cross_check", false}}},
+      {"scenarios", {{{"name", "step"}, {"channel", "road"}, {"input", {{"type", "ramp_step"}, {"amplitude", 0.05}, {"rise_time_s", 0.05}}}}}},
+      {"variants", {{{"name", "heavy"}, {"params", {{"sprung_mass_kg", 1000}}}}}},
+      {"uncertainty", {{"samples", 120}, {"seed", 4}, {"parameters", {{{"name", "sprung_mass_kg"}, {"min", 600}, {"max", 1100}}}}}},
+      {"requirements",
+       {{"over_variants", "worst"},
+        {"objective", {{{"metric", "settling_time_s"}, {"scenario", "step"}, {"output", "suspension_deflection"}}}},
+        {"constraints", {{{"metric", "peak_control_N"}, {"scenario", "step"}, {"max", 30000}}, {{"metric", "spectral_abscissa"}, {"max", -0.001}}}}}},
+      {"designs",
+       {{{"name", "paper"}, {"K", {{250, 500, 300, 200, 150}}}},
+        {{"name", "stiff"}, {"K", {{20000, 10000, 40000, 1000, 30000}}}},
+        {{"name", "tuned"}, {"method", "tune"}, {"algorithm", "LN_COBYLA"}, {"start", "stiff"}, {"max_evaluations", 40},
+         {"starts", 2}, {"bound_factor", 10}},
+        {{"name", "front"}, {"method", "pareto"}, {"start", "stiff"}, {"bound_factor", 10}, {"population", 8},
+         {"generations", 3},
+         {"objectives", {{{"metric", "settling_time_s"}, {"scenario", "step"}, {"output", "suspension_deflection"}},
+                         {{"metric", "peak_control_N"}, {"scenario", "step"}}}}}}},
+  };
+  return io::ParseProblem(j.dump(), ".");
+}
+
+TEST(Tasks, FrontsAndMonteCarloDrawsAreTasksAndAssembleToTheOneProcessResult) {
+  const Problem p = RobustProblem();
+  JobSpec spec;
+  spec.kind = JobKind::kTune;
+  const std::vector<Task> tasks = PlanTasks(p, spec);
+  std::vector<std::string> keys;
+  for (const auto& t : tasks) keys.push_back(TaskKey(t));
+  // 120 draws in chunks of 50: 3 per closed-form design.
+  EXPECT_EQ(keys, (std::vector<std::string>{"tuned/0", "tuned/1", "front:front", "samples:paper/0", "samples:paper/1",
+                                             "samples:paper/2", "samples:stiff/0", "samples:stiff/1", "samples:stiff/2"}));
+  io::MemorySink one;
+  const JobResult whole = RunJob(p, spec, one);
+  ASSERT_EQ(whole.status, JobStatus::kSucceeded) << whole.message;
+
+  JobSpec assemble = spec;
+  std::map<std::string, std::map<int, std::vector<tune::CandidateValue>>> chunks;
+  for (auto it = tasks.rbegin(); it != tasks.rend(); ++it) {
+    ASSERT_EQ(ParseTaskKey(TaskKey(*it))->kind, it->kind);
+    const TaskOutput out = RunTaskToJson(p, spec, *it, {}, {});
+    EXPECT_FALSE(out.interrupted);
+    switch (it->kind) {
+      case TaskKind::kTunerStart: {
+        auto& parts = assemble.tuned_starts[it->design];
+        parts.resize(2);
+        parts[static_cast<size_t>(it->start)] = TuneResultFromJson(out.json);
+        break;
+      }
+      case TaskKind::kParetoFront:
+        assemble.pareto_fronts[it->design] = ParetoFrontFromJson(out.json);
+        EXPECT_EQ(ParetoFrontToJson(assemble.pareto_fronts[it->design]), out.json);  // exact round trip
+        break;
+      case TaskKind::kSamples:
+        chunks[it->design][it->start] = SampleValuesFromJson(out.json);
+        EXPECT_EQ(SampleValuesToJson(chunks[it->design][it->start]), out.json);
+        EXPECT_EQ(chunks[it->design][it->start].size(), it->start < 2 ? 50u : 20u);
+        break;
+      case TaskKind::kBenchRun: FAIL() << "a tune job has no bench runs";
+    }
+  }
+  for (auto& [design, parts] : chunks)
+    for (auto& [k, values] : parts)
+      assemble.sample_values[design].insert(assemble.sample_values[design].end(), values.begin(), values.end());
+  EXPECT_TRUE(PlanTasks(p, assemble).empty());
+  io::MemorySink many;
+  const JobResult assembled = RunJob(p, assemble, many);
+  ASSERT_EQ(assembled.status, JobStatus::kSucceeded) << assembled.message;
+  const Json ja = Stable(Json::parse(many.files().at("result.json")));
+  const Json jb = Stable(Json::parse(one.files().at("result.json")));
+  EXPECT_EQ(ja.dump(1), jb.dump(1));
+  // Every design has its report and variants; the front has points.
+  int reports = 0;
+  for (const auto& d : ja["designs"]) {
+    if (d.contains("robustness")) ++reports;
+    EXPECT_EQ(d["requirements"]["variants"].size(), 2u) << d["name"];
+  }
+  EXPECT_EQ(reports, 4);
+  EXPECT_GT(ja["designs"][3]["pareto"]["points"].size(), 0u);
+}
+
 // A bench job's runs as tasks: the assembled bench.json is the one-process bench's.
 TEST(Tasks, ABenchJobIsItsRunsRunAnywhereAndAssembled) {
   const Problem p = ThreeTuners();
@@ -137,13 +232,16 @@ TEST(Tasks, ABenchJobIsItsRunsRunAnywhereAndAssembled) {
 }
 
 TEST(Tasks, TaskKeysNameTheirTasksAndNothingElse) {
-  for (const std::string key : {"cobyla/0", "a/b/12", "bench/GN_ISRES/3", "bench/7"}) {
+  for (const std::string key : {"cobyla/0", "a/b/12", "bench/GN_ISRES/3", "bench/7", "front:pf", "samples:lqr/3"}) {
     const auto t = ParseTaskKey(key);
     ASSERT_TRUE(t) << key;
     EXPECT_EQ(TaskKey(*t), key);
   }
   EXPECT_EQ(ParseTaskKey("bench/7")->design, "bench");  // a design named bench, start 7
-  for (const std::string key : {"", "x", "x/", "/3", "x/-1", "x/1e3", "bench/NOPE/1", "bench/GN_ISRES/0", "x/99999999999999999999"})
+  EXPECT_EQ(ParseTaskKey("front:pf")->kind, TaskKind::kParetoFront);
+  EXPECT_EQ(ParseTaskKey("samples:lqr/3")->start, 3);
+  for (const std::string key : {"", "x", "x/", "/3", "x/-1", "x/1e3", "bench/NOPE/1", "bench/GN_ISRES/0", "x/99999999999999999999",
+                                "front:", "front:a/1", "samples:lqr", "samples:/2", "samples:a/b/2", "a:b/1"})
     EXPECT_FALSE(ParseTaskKey(key)) << key;
 }
 

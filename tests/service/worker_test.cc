@@ -147,6 +147,59 @@ TEST(Workers, AKilledWorkersTaskIsRunAgainAndTheResultIsTheOneProcessResult) {
   EXPECT_EQ(job["progress"]["designs"][0]["name"], "isres");
 }
 
+// A robust tune job: its tuner starts, its front and the chunks of its closed-form designs'
+// Monte Carlo draws are tasks of their own; the assembled result is the one-process result.
+TEST(Workers, FrontsAndMonteCarloDrawsAreTasksAcrossWorkers) {
+  Database db;
+  if (!db.ok) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set (eval \"$(bash tests/store/pg_cluster.sh start)\")";
+  TempDir dir;
+  ServerProcess front(dir.path + "/front", {"--store", db.uri, "--front-end"});
+  const json problem = {
+      {"name", "robust-workers"},
+      {"plant",
+       {{"type", "quarter_car"},
+        {"params",
+         {{"sprung_mass_kg", 700},
+          {"unsprung_mass_kg", 90},
+          {"suspension_stiffness_N_per_m", 62000},
+          {"suspension_damping_Ns_per_m", 500},
+          {"tyre_stiffness_N_per_m", 570000},
+          {"tyre_damping_Ns_per_m", 22500}}}}},
+      {"controller", {{"integral_of", {"suspension_deflection"}}}},
+      {"simulation", {{"horizon_s", 3}, {"output_step_s", 0.001}, {"cross_check", false}}},
+      {"scenarios", {{{"name", "step"}, {"channel", "road"}, {"input", {{"type", "ramp_step"}, {"amplitude", 0.05}, {"rise_time_s", 0.05}}}}}},
+      {"variants", {{{"name", "heavy"}, {"params", {{"sprung_mass_kg", 1000}}}}}},
+      {"uncertainty", {{"samples", 120}, {"seed", 4}, {"parameters", {{{"name", "sprung_mass_kg"}, {"min", 600}, {"max", 1100}}}}}},
+      {"requirements",
+       {{"over_variants", "worst"},
+        {"objective", {{{"metric", "settling_time_s"}, {"scenario", "step"}, {"output", "suspension_deflection"}}}},
+        {"constraints", {{{"metric", "peak_control_N"}, {"scenario", "step"}, {"max", 30000}}}}}},
+      {"designs",
+       {{{"name", "stiff"}, {"K", {{20000, 10000, 40000, 1000, 30000}}}},
+        {{"name", "tuned"}, {"method", "tune"}, {"algorithm", "LN_COBYLA"}, {"start", "stiff"}, {"max_evaluations", 40},
+         {"starts", 2}, {"bound_factor", 10}},
+        {{"name", "front"}, {"method", "pareto"}, {"start", "stiff"}, {"bound_factor", 10}, {"population", 8},
+         {"generations", 3},
+         {"objectives", {{{"metric", "settling_time_s"}, {"scenario", "step"}, {"output", "suspension_deflection"}},
+                         {{"metric", "peak_control_N"}, {"scenario", "step"}}}}}}},
+  };
+  const std::string id = Submit(front.port(), problem);
+  std::vector<std::unique_ptr<ChildProcess>> workers;
+  for (int i = 0; i < 2; ++i) workers.push_back(StartWorker(db.uri));
+  const json job = WaitFinished(front.port(), id, 180);
+  ASSERT_EQ(job["status"], "succeeded") << job.dump() << workers[0]->Log() << workers[1]->Log();
+  // 2 tuner starts, the front, 3 chunks of the one closed-form design's 120 draws, the assembly.
+  EXPECT_EQ(db.Query("SELECT count(*) FROM gaintune_tasks WHERE job_id = '" + id + "' AND state = 'done'"), "7");
+  EXPECT_EQ(db.Query("SELECT string_agg(key, ',' ORDER BY key) FROM gaintune_tasks WHERE job_id = '" + id + "'"),
+            "assemble,front:front,samples:stiff/0,samples:stiff/1,samples:stiff/2,tuned/0,tuned/1");
+  const Http r = Request(front.port(), "GET", "/api/v1/jobs/" + id + "/result");
+  ASSERT_EQ(r.status, 200);
+  const json distributed = r.Json();
+  EXPECT_EQ(Comparable(distributed).dump(1), Comparable(OneProcessResult(problem, dir.path)).dump(1));
+  EXPECT_EQ(distributed["designs"][0]["robustness"]["samples"], 120);
+  EXPECT_GT(distributed["designs"][2]["pareto"]["points"].size(), 0u);
+}
+
 // A bench job: each method x seed is a task; bench.json is the one-process bench's.
 TEST(Workers, ABenchJobsRunsAreTasksAndItsResultIsTheOneProcessBench) {
   Database db;

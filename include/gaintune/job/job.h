@@ -115,6 +115,11 @@ struct JobSpec {
   std::map<std::string, std::vector<tune::TuneResult>> tuned_starts;
   // bench: the results of runs made elsewhere (tasks), by bench::BenchRunKey ("METHOD/seed").
   std::map<std::string, tune::TuneResult> bench_runs;
+  // tune: pareto design name -> its front, computed elsewhere (a task); not computed again.
+  std::map<std::string, tune::ParetoFront> pareto_fronts;
+  // tune: design name -> its Monte Carlo samples' values in draw order, evaluated elsewhere
+  // (tasks of tune::kSamplesPerTask draws); used when they cover every draw.
+  std::map<std::string, std::vector<tune::CandidateValue>> sample_values;
   BenchJobOptions bench;
   ExportJobOptions export_options;
 };

@@ -17,6 +17,7 @@
 #include <Eigen/Dense>
 
 #include "gaintune/core/problem.h"
+#include "gaintune/tune/result.h"
 
 namespace gaintune::tune {
 
@@ -43,6 +44,19 @@ struct RobustnessReport {
   double wall_time_s = 0;
   bool cancelled = false;                    // stopped early: the counts cover fewer samples
 };
+
+// Draws per task when a report is split over workers (job/tasks.h).
+inline constexpr int kSamplesPerTask = 50;
+
+// The values of draws [begin, end) of `samples` (each judged on its own problem; a draw that
+// cannot be judged is a failed value, never an exception).
+std::vector<CandidateValue> EvaluateSamples(const Problem& problem, const Eigen::MatrixXd& K,
+                                            const std::vector<plant::QuarterCarParams>& samples, size_t begin,
+                                            size_t end, unsigned threads, const std::function<bool()>& cancelled = {});
+// The report of values already evaluated (values[i] of samples[i]; fewer values than samples: a
+// cancelled run, counted as such).
+RobustnessReport SummariseSamples(const Problem& problem, const std::vector<plant::QuarterCarParams>& samples,
+                                  const std::vector<CandidateValue>& values);
 
 // Throws std::invalid_argument when the problem has no uncertainty or no requirements.
 RobustnessReport MonteCarloReport(const Problem& problem, const Eigen::MatrixXd& K, unsigned threads,
