@@ -60,6 +60,11 @@ inline Eigen::MatrixXd MatrixFromJson(const nlohmann::json& j) {
 
 inline nlohmann::json TrackingProblem() { return ReadJson("tests/data/tracking_problem.json"); }
 
+// The paper's quarter car over two plants with a tuner, a front and a Monte Carlo report.
+inline nlohmann::json RobustTasksProblem() { return ReadJson("tests/data/robust_tasks_problem.json"); }
+// Its plant block: the paper's tractor (REFERENCE.md section 1).
+inline nlohmann::json PaperQuarterCarPlant() { return RobustTasksProblem().at("plant"); }
+
 // A shell command's exit code and its stdout + stderr.
 struct CommandOutput {
   int code;

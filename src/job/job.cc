@@ -324,30 +324,42 @@ void AddRobustness(const Problem& pr, const JobSpec& spec, std::vector<DesignRes
   }
 }
 
-// The empirical distribution of each design's objective over the samples: plots/robustness.png.
+// The empirical distributions over the samples of each design's objective and of the
+// requirements' first objective terms (up to three panels): plots/robustness.png.
 void PlotRobustness(Context& c, const std::vector<DesignResult>& designs, const std::function<bool()>& cancelled,
                     io::OutputFiles& files) {
-  io::Panel panel;
-  panel.ylabel = "share of samples with objective <= x";
+  if (!c.pr.uncertainty || !io::PlottingAvailable() || cancelled()) return;
+  const size_t nterms = std::min<size_t>(2, c.pr.requirements.objective.size());
+  std::vector<io::Panel> panels(1 + (nterms > 1 ? nterms : 0));
+  panels[0].ylabel = "share <= x: objective";
+  for (size_t t = 1; t < panels.size(); ++t) panels[t].ylabel = "share <= x: " + c.pr.requirements.objective[t - 1].ref.Label();
   for (const auto& d : designs) {
     if (!d.robustness || d.robustness->sample_objectives.empty()) continue;
-    std::vector<double> f = d.robustness->sample_objectives;
-    std::sort(f.begin(), f.end());
-    io::Curve curve;
-    curve.label = d.name;
-    curve.x.resize(static_cast<Eigen::Index>(f.size()));
-    curve.y.resize(static_cast<Eigen::Index>(f.size()));
-    for (size_t i = 0; i < f.size(); ++i) {
-      curve.x(i) = f[i];
-      curve.y(i) = static_cast<double>(i + 1) / static_cast<double>(f.size());
+    for (size_t k = 0; k < panels.size(); ++k) {
+      std::vector<double> f;
+      if (k == 0) {
+        f = d.robustness->sample_objectives;
+      } else {
+        for (double x : d.robustness->sample_terms[k - 1])
+          if (std::isfinite(x)) f.push_back(x);
+      }
+      std::sort(f.begin(), f.end());
+      io::Curve curve;
+      curve.label = d.name;
+      curve.x.resize(static_cast<Eigen::Index>(f.size()));
+      curve.y.resize(static_cast<Eigen::Index>(f.size()));
+      for (size_t i = 0; i < f.size(); ++i) {
+        curve.x(i) = f[i];
+        curve.y(i) = static_cast<double>(i + 1) / static_cast<double>(d.robustness->samples);
+      }
+      panels[k].curves.push_back(std::move(curve));
     }
-    panel.curves.push_back(std::move(curve));
   }
-  if (panel.curves.empty() || !io::PlottingAvailable() || cancelled()) return;
+  if (panels[0].curves.empty()) return;
   const std::string err = io::PutPlot(c.sink, "plots/robustness.png",
-                                      c.pr.name + ": objective over " + std::to_string(c.pr.uncertainty->samples) +
+                                      c.pr.name + ": distributions over " + std::to_string(c.pr.uncertainty->samples) +
                                           " Monte Carlo samples of the plant (empirical CDF)",
-                                      "objective", {panel}, 1, 1000, 600);
+                                      "value", panels, 1, 1000, 400 * static_cast<int>(panels.size()));
   if (err.empty()) files.written.push_back("plots/robustness.png");
   else files.warnings.push_back(err);
 }

@@ -128,6 +128,7 @@ RobustnessReport SummariseSamples(const Problem& problem, const std::vector<plan
   r.yield = r.samples ? static_cast<double>(r.feasible) / r.samples : 0.0;
   std::tie(r.yield_low, r.yield_high) = WilsonInterval(r.feasible, r.samples);
   r.objective = Summarise("objective", objective);
+  r.sample_terms = terms;
   for (size_t t = 0; t < nt; ++t) r.terms.push_back(Summarise(problem.requirements.objective[t].ref.Label(), terms[t]));
   for (size_t j = 0; j < nc; ++j) {
     r.constraints.push_back(Summarise(problem.requirements.constraints[j].ref.Label(), constraints[j]));

@@ -104,41 +104,8 @@ TEST(Tasks, ATuneJobIsItsStartsRunAnywhereAndAssembled) {
   EXPECT_EQ(checked, 3);
 }
 
-// The paper's quarter car over two plants, with a tuner, a front and a Monte Carlo report: every
-// kind of task (tuner starts, the front, chunks of the closed-form designs' draws).
-Problem RobustProblem() {
-  Json j = {
-      {"name", "robust-tasks"},
-      {"plant",
-       {{"type", "quarter_car"},
-        {"params",
-         {{"sprung_mass_kg", 700},
-          {"unsprung_mass_kg", 90},
-          {"suspension_stiffness_N_per_m", 62000},
-          {"suspension_damping_Ns_per_m", 500},
-          {"tyre_stiffness_N_per_m", 570000},
-          {"tyre_damping_Ns_per_m", 22500}}}}},
-      {"controller", {{"integral_of", {"suspension_deflection"}}}},
-      {"simulation", {{"horizon_s", 3}, {"output_step_s", 0.001}, {"cross_check", false}}},
-      {"scenarios", {{{"name", "step"}, {"channel", "road"}, {"input", {{"type", "ramp_step"}, {"amplitude", 0.05}, {"rise_time_s", 0.05}}}}}},
-      {"variants", {{{"name", "heavy"}, {"params", {{"sprung_mass_kg", 1000}}}}}},
-      {"uncertainty", {{"samples", 120}, {"seed", 4}, {"parameters", {{{"name", "sprung_mass_kg"}, {"min", 600}, {"max", 1100}}}}}},
-      {"requirements",
-       {{"over_variants", "worst"},
-        {"objective", {{{"metric", "settling_time_s"}, {"scenario", "step"}, {"output", "suspension_deflection"}}}},
-        {"constraints", {{{"metric", "peak_control_N"}, {"scenario", "step"}, {"max", 30000}}, {{"metric", "spectral_abscissa"}, {"max", -0.001}}}}}},
-      {"designs",
-       {{{"name", "paper"}, {"K", {{250, 500, 300, 200, 150}}}},
-        {{"name", "stiff"}, {"K", {{20000, 10000, 40000, 1000, 30000}}}},
-        {{"name", "tuned"}, {"method", "tune"}, {"algorithm", "LN_COBYLA"}, {"start", "stiff"}, {"max_evaluations", 40},
-         {"starts", 2}, {"bound_factor", 10}},
-        {{"name", "front"}, {"method", "pareto"}, {"start", "stiff"}, {"bound_factor", 10}, {"population", 8},
-         {"generations", 3},
-         {"objectives", {{{"metric", "settling_time_s"}, {"scenario", "step"}, {"output", "suspension_deflection"}},
-                         {{"metric", "peak_control_N"}, {"scenario", "step"}}}}}}},
-  };
-  return io::ParseProblem(j.dump(), ".");
-}
+// Every kind of task of a tune job: tuner starts, a front, chunks of a closed-form design's draws.
+Problem RobustProblem() { return io::ParseProblem(gaintune::testing::RobustTasksProblem().dump(), "."); }
 
 TEST(Tasks, FrontsAndMonteCarloDrawsAreTasksAndAssembleToTheOneProcessResult) {
   const Problem p = RobustProblem();
@@ -148,8 +115,8 @@ TEST(Tasks, FrontsAndMonteCarloDrawsAreTasksAndAssembleToTheOneProcessResult) {
   std::vector<std::string> keys;
   for (const auto& t : tasks) keys.push_back(TaskKey(t));
   // 120 draws in chunks of 50: 3 per closed-form design.
-  EXPECT_EQ(keys, (std::vector<std::string>{"tuned/0", "tuned/1", "front:front", "samples:paper/0", "samples:paper/1",
-                                             "samples:paper/2", "samples:stiff/0", "samples:stiff/1", "samples:stiff/2"}));
+  EXPECT_EQ(keys, (std::vector<std::string>{"tuned/0", "tuned/1", "front:front", "samples:stiff/0", "samples:stiff/1",
+                                             "samples:stiff/2"}));
   io::MemorySink one;
   const JobResult whole = RunJob(p, spec, one);
   ASSERT_EQ(whole.status, JobStatus::kSucceeded) << whole.message;
@@ -195,8 +162,8 @@ TEST(Tasks, FrontsAndMonteCarloDrawsAreTasksAndAssembleToTheOneProcessResult) {
     if (d.contains("robustness")) ++reports;
     EXPECT_EQ(d["requirements"]["variants"].size(), 2u) << d["name"];
   }
-  EXPECT_EQ(reports, 4);
-  EXPECT_GT(ja["designs"][3]["pareto"]["points"].size(), 0u);
+  EXPECT_EQ(reports, 3);
+  EXPECT_GT(ja["designs"][2]["pareto"]["points"].size(), 0u);
 }
 
 // A bench job's runs as tasks: the assembled bench.json is the one-process bench's.

@@ -154,35 +154,7 @@ TEST(Workers, FrontsAndMonteCarloDrawsAreTasksAcrossWorkers) {
   if (!db.ok) GTEST_SKIP() << "GAINTUNE_TEST_POSTGRES_URI is not set (eval \"$(bash tests/store/pg_cluster.sh start)\")";
   TempDir dir;
   ServerProcess front(dir.path + "/front", {"--store", db.uri, "--front-end"});
-  const json problem = {
-      {"name", "robust-workers"},
-      {"plant",
-       {{"type", "quarter_car"},
-        {"params",
-         {{"sprung_mass_kg", 700},
-          {"unsprung_mass_kg", 90},
-          {"suspension_stiffness_N_per_m", 62000},
-          {"suspension_damping_Ns_per_m", 500},
-          {"tyre_stiffness_N_per_m", 570000},
-          {"tyre_damping_Ns_per_m", 22500}}}}},
-      {"controller", {{"integral_of", {"suspension_deflection"}}}},
-      {"simulation", {{"horizon_s", 3}, {"output_step_s", 0.001}, {"cross_check", false}}},
-      {"scenarios", {{{"name", "step"}, {"channel", "road"}, {"input", {{"type", "ramp_step"}, {"amplitude", 0.05}, {"rise_time_s", 0.05}}}}}},
-      {"variants", {{{"name", "heavy"}, {"params", {{"sprung_mass_kg", 1000}}}}}},
-      {"uncertainty", {{"samples", 120}, {"seed", 4}, {"parameters", {{{"name", "sprung_mass_kg"}, {"min", 600}, {"max", 1100}}}}}},
-      {"requirements",
-       {{"over_variants", "worst"},
-        {"objective", {{{"metric", "settling_time_s"}, {"scenario", "step"}, {"output", "suspension_deflection"}}}},
-        {"constraints", {{{"metric", "peak_control_N"}, {"scenario", "step"}, {"max", 30000}}}}}},
-      {"designs",
-       {{{"name", "stiff"}, {"K", {{20000, 10000, 40000, 1000, 30000}}}},
-        {{"name", "tuned"}, {"method", "tune"}, {"algorithm", "LN_COBYLA"}, {"start", "stiff"}, {"max_evaluations", 40},
-         {"starts", 2}, {"bound_factor", 10}},
-        {{"name", "front"}, {"method", "pareto"}, {"start", "stiff"}, {"bound_factor", 10}, {"population", 8},
-         {"generations", 3},
-         {"objectives", {{{"metric", "settling_time_s"}, {"scenario", "step"}, {"output", "suspension_deflection"}},
-                         {{"metric", "peak_control_N"}, {"scenario", "step"}}}}}}},
-  };
+  const json problem = RobustTasksProblem();
   const std::string id = Submit(front.port(), problem);
   std::vector<std::unique_ptr<ChildProcess>> workers;
   for (int i = 0; i < 2; ++i) workers.push_back(StartWorker(db.uri));

@@ -31,15 +31,7 @@ const Json& Reference() {
 Json PoleProblem(double w_max) {
   Json j = {
       {"name", "robust"},
-      {"plant",
-       {{"type", "quarter_car"},
-        {"params",
-         {{"sprung_mass_kg", 700},
-          {"unsprung_mass_kg", 90},
-          {"suspension_stiffness_N_per_m", 62000},
-          {"suspension_damping_Ns_per_m", 500},
-          {"tyre_stiffness_N_per_m", 570000},
-          {"tyre_damping_Ns_per_m", 22500}}}}},
+      {"plant", gaintune::testing::PaperQuarterCarPlant()},
       {"controller", {{"integral_of", {"suspension_deflection"}}}},
       {"scenarios", Json::array()},
       {"requirements",

@@ -39,7 +39,8 @@ struct RobustnessReport {
   int worst_sample = -1;                     // 0-based draw index
   std::vector<double> worst_parameters;      // its uncertain parameters
   double worst_objective = NAN, worst_max_violation = NAN;
-  std::vector<double> sample_objectives;     // per sample (for the histogram)
+  std::vector<double> sample_objectives;     // per sample (for the distribution plot)
+  std::vector<std::vector<double>> sample_terms;  // per objective term, per sample (NaN: undefined)
   std::vector<bool> sample_feasible;
   double wall_time_s = 0;
   bool cancelled = false;                    // stopped early: the counts cover fewer samples
