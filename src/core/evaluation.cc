@@ -127,6 +127,8 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   out->max_suspension_travel_m.reset();
   out->max_dynamic_tyre_force_N.reset();
   out->max_tyre_load_ratio.reset();
+  out->min_tyre_load_N.reset();
+  out->airborne_time_s.reset();
   out->actuator_limit_reached = out->status.saturation_switches > 0;
   if (!out->status.ok || tr.num_samples() == 0) {
     // No metrics from a run that did not finish (the samples before the failure are not the
@@ -181,9 +183,23 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
     out->max_suspension_travel_m = out->outputs[roles.suspension_deflection].peak;
   if (computed(roles.dynamic_tyre_force)) {
     out->max_dynamic_tyre_force_N = out->outputs[roles.dynamic_tyre_force].peak;
-    if (roles.static_tyre_load_N > 0)
+    if (roles.static_tyre_load_N > 0) {
       out->max_tyre_load_ratio = *out->max_dynamic_tyre_force_N / roles.static_tyre_load_N;
+      const auto load = tr.Y.row(tr.RowIndex(roles.dynamic_tyre_force)).array() + roles.static_tyre_load_N;
+      out->min_tyre_load_N = load.minCoeff();
+      out->airborne_time_s = NegativeTime(tr.t, load.matrix().transpose());
+    }
   }
+}
+
+double NegativeTime(const Eigen::VectorXd& t, const Eigen::VectorXd& v) {
+  double total = 0;
+  for (Eigen::Index k = 0; k + 1 < t.size(); ++k) {
+    const double a = v(k), b = v(k + 1), h = t(k + 1) - t(k);
+    if (a < 0 && b < 0) total += h;
+    else if (a < 0 || b < 0) total += h * (a < 0 ? a : b) / (a < 0 ? a - b : b - a);  // the negative part
+  }
+  return total;
 }
 
 DesignResult Evaluator::Evaluate(const std::string& name, const std::string& method,
@@ -278,6 +294,8 @@ std::vector<std::pair<std::string, double>> FlattenMetrics(const ScenarioResult&
     v.emplace_back("comfort_crest_factor", r.comfort->crest_factor);
   }
   if (r.max_tyre_load_ratio) v.emplace_back("max_tyre_load_ratio", *r.max_tyre_load_ratio);
+  if (r.min_tyre_load_N) v.emplace_back("min_tyre_load_N", *r.min_tyre_load_N);
+  if (r.airborne_time_s) v.emplace_back("airborne_time_s", *r.airborne_time_s);
   return v;
 }
 

@@ -161,6 +161,10 @@ const std::vector<VocabularyEntry<Metric>>& VocabularyTable<Metric>() {
       {Metric::kComfortMtvv, "comfort_mtvv", "per scenario: ISO 2631-1 maximum transient vibration value [m/s^2]"},
       {Metric::kMaxSuspensionTravel, "max_suspension_travel_m", "per scenario: max |suspension deflection| [m]"},
       {Metric::kMaxTyreLoadRatio, "max_tyre_load_ratio", "per scenario: max |dynamic tyre force| / static load"},
+      {Metric::kMinTyreLoad, "min_tyre_load_N",
+       "per scenario: static load + min dynamic tyre force, on the linear model (< 0: the wheel would lift off) [N]"},
+      {Metric::kAirborneTime, "airborne_time_s",
+       "per scenario: time the linear model's tyre load (static + dynamic, linear between samples) is negative [s]"},
       {Metric::kStationaryComfortAw, "stationary_comfort_aw",
        "per ISO 8608 scenario: a_w from the Lyapunov equation (no simulation) [m/s^2]"},
       {Metric::kSpectralAbscissa, "spectral_abscissa", "per design: largest real part of the closed-loop poles [1/s]"},
@@ -206,7 +210,9 @@ MetricTraits Traits(Metric m) {
       t.reads_comfort = true;
       break;
     case Metric::kMaxSuspensionTravel: t.scope = MetricScope::kScenario; t.role = MetricRole::kSuspensionDeflection; break;
-    case Metric::kMaxTyreLoadRatio: t.scope = MetricScope::kScenario; t.role = MetricRole::kDynamicTyreForce; break;
+    case Metric::kMaxTyreLoadRatio:
+    case Metric::kMinTyreLoad:
+    case Metric::kAirborneTime: t.scope = MetricScope::kScenario; t.role = MetricRole::kDynamicTyreForce; break;
     case Metric::kStationaryComfortAw:
       t.scope = MetricScope::kScenario;
       t.role = MetricRole::kBodyAcceleration;

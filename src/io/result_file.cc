@@ -120,6 +120,8 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r) {
   o["max_suspension_travel_m"] = Opt(r.max_suspension_travel_m);
   o["max_dynamic_tyre_force_N"] = Opt(r.max_dynamic_tyre_force_N);
   o["max_tyre_load_ratio"] = Opt(r.max_tyre_load_ratio);
+  o["min_tyre_load_N"] = Opt(r.min_tyre_load_N);
+  o["airborne_time_s"] = Opt(r.airborne_time_s);
   if (!r.cross_check_engine.empty())
     o["cross_check"] = {{"engine", r.cross_check_engine},
                         {"max_rel_diff", Opt(r.cross_check_max_rel_diff)},

@@ -187,6 +187,8 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
     case Metric::kComfortMtvv: return r.comfort ? r.comfort->mtvv : NAN;
     case Metric::kMaxSuspensionTravel: return r.max_suspension_travel_m.value_or(NAN);
     case Metric::kMaxTyreLoadRatio: return r.max_tyre_load_ratio.value_or(NAN);
+    case Metric::kMinTyreLoad: return r.min_tyre_load_N.value_or(NAN);
+    case Metric::kAirborneTime: return r.airborne_time_s.value_or(NAN);
     default: return NAN;
   }
 }

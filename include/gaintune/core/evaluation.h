@@ -34,6 +34,9 @@ struct ScenarioResult {
   std::optional<double> max_suspension_travel_m;
   std::optional<double> max_dynamic_tyre_force_N;
   std::optional<double> max_tyre_load_ratio;       // max |F_dyn| / static load
+  // On the linear model, W = static load: W + min F_dyn (< 0: the wheel would lift off), and the
+  // time W + F_dyn < 0 with F_dyn linear between samples.
+  std::optional<double> min_tyre_load_N, airborne_time_s;
   bool actuator_limit_reached = false;
   // Cross-check of a linear loop on the other engine: largest relative difference over all
   // numeric metrics (relative to max(|a|, |b|, floor)), and the engine it ran.
@@ -138,6 +141,9 @@ class Evaluator {
   sim::OutputSelection selection_;  // of the last selective evaluation
   metrics::LinearFilter wk_;
 };
+
+// The time a signal, linear between its samples v(t_k), is below zero.
+double NegativeTime(const Eigen::VectorXd& t, const Eigen::VectorXd& v);
 
 // The metrics of a ScenarioResult as (name, value) pairs, for the engines' cross-check and for
 // objectives; undefined metrics are left out.

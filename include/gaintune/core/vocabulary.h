@@ -87,6 +87,8 @@ enum class Metric {
   kComfortMtvv,
   kMaxSuspensionTravel,       // max_suspension_travel_m
   kMaxTyreLoadRatio,
+  kMinTyreLoad,               // min_tyre_load_N: static load + min dynamic tyre force [N] (< 0: lift-off)
+  kAirborneTime,              // airborne_time_s: time the linear model's tyre load is negative [s]
   kStationaryComfortAw,       // Lyapunov a_w on an ISO 8608 road (no simulation)
   // per design
   kSpectralAbscissa,
