@@ -155,12 +155,16 @@ void RunEpsilonConstraint(const Problem& problem, const ParetoSpec& spec, const 
   };
   // Anchors, lexicographic: min f1, then min f2 holding f1 at that minimum (a plain min f1 may
   // leave f2 anywhere on a flat stretch: a weakly dominated point); the same the other way.
+  // The bound of the second, lexicographic run: the first run's optimum, when it found a
+  // feasible point with that metric defined (else the second run is unbounded in it).
+  auto optimum = [](const TuneResult& r) -> std::optional<double> {
+    if (!r.feasible || r.value.term_values.empty() || !std::isfinite(r.value.term_values[0])) return std::nullopt;
+    return r.value.term_values[0];
+  };
   const TuneResult a0 = run(f1, f2, std::nullopt, nullptr, false);
-  const TuneResult a = run(f2, f1, a0.value.term_values.empty() ? std::nullopt : std::optional<double>(a0.value.term_values[0]),
-                           &a0.K, true);
+  const TuneResult a = run(f2, f1, optimum(a0), &a0.K, true);
   const TuneResult b0 = run(f2, f1, std::nullopt, nullptr, false);
-  const TuneResult b = run(f1, f2, b0.value.term_values.empty() ? std::nullopt : std::optional<double>(b0.value.term_values[0]),
-                           &b0.K, true);
+  const TuneResult b = run(f1, f2, optimum(b0), &b0.K, true);
   if (judge.archive().size() < 2) {
     out->ok = false;
     out->status = "an anchor run found no feasible point (min " + f1.Label() + ": " + a.status + "; min " +
