@@ -6,6 +6,7 @@
 #include <cmath>
 #include <optional>
 #include <stdexcept>
+#include <string_view>
 #include <thread>
 
 namespace gaintune::tune {
@@ -42,15 +43,28 @@ double SettlingOrPenalty(const metrics::Settling& s, double final_deviation, dou
   return NAN;
 }
 
-// Adds the engines of "a+b" not yet in *into ("exact+cvode").
-void AddEngines(const std::string& engines, std::string* into) {
-  size_t from = 0;
-  while (from < engines.size()) {
-    const size_t to = std::min(engines.find('+', from), engines.size());
-    const std::string e = engines.substr(from, to - from);
-    if (!e.empty() && ("+" + *into + "+").find("+" + e + "+") == std::string::npos)
-      *into += (into->empty() ? "" : "+") + e;
-    from = to + 1;
+// Adds the engines of "a+b" not yet in *into ("exact+cvode"), token by token (no allocation
+// unless an engine is added: it runs for every simulation of every candidate).
+void AddEngines(std::string_view engines, std::string* into) {
+  auto has = [into](std::string_view e) {
+    std::string_view rest(*into);
+    while (!rest.empty()) {
+      const size_t plus = rest.find('+');
+      if (rest.substr(0, plus) == e) return true;
+      if (plus == std::string_view::npos) break;
+      rest.remove_prefix(plus + 1);
+    }
+    return false;
+  };
+  while (!engines.empty()) {
+    const size_t plus = engines.find('+');
+    const std::string_view e = engines.substr(0, plus);
+    if (!e.empty() && !has(e)) {
+      if (!into->empty()) *into += '+';
+      into->append(e.data(), e.size());
+    }
+    if (plus == std::string_view::npos) break;
+    engines.remove_prefix(plus + 1);
   }
 }
 
@@ -166,8 +180,7 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
     simulated_[si] = true;
     ++simulations_;
     ++v->simulations;
-    if (v->engines.find(r.status.engine) == std::string::npos)
-      v->engines += (v->engines.empty() ? "" : "+") + r.status.engine;
+    AddEngines(r.status.engine, &v->engines);
     if (!r.status.ok) {
       v->simulation_failed = true;
       v->failure = sc.name + ": " + r.status.message;
@@ -262,8 +275,7 @@ void Objective::SimulateInParallel(const Eigen::MatrixXd& K, CandidateValue* v) 
     simulated_[si] = true;
     ++simulations_;
     ++v->simulations;
-    if (v->engines.find(r.status.engine) == std::string::npos)
-      v->engines += (v->engines.empty() ? "" : "+") + r.status.engine;
+    AddEngines(r.status.engine, &v->engines);
     if (!r.status.ok && !v->simulation_failed) {
       v->simulation_failed = true;
       v->failure = problem_.scenarios[si].name + ": " + r.status.message;

@@ -104,7 +104,6 @@ RobustnessReport SummariseSamples(const Problem& problem, const std::vector<plan
     if (v.feasible) ++r.feasible;
     objective.push_back(v.objective);
     r.sample_objectives.push_back(v.objective);
-    r.sample_feasible.push_back(v.feasible);
     for (size_t t = 0; t < nt; ++t) terms[t].push_back(t < v.term_values.size() ? v.term_values[t] : NAN);
     for (size_t j = 0; j < nc; ++j) {
       constraints[j].push_back(j < v.constraint_values.size() ? v.constraint_values[j] : NAN);

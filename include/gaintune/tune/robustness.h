@@ -41,7 +41,6 @@ struct RobustnessReport {
   double worst_objective = NAN, worst_max_violation = NAN;
   std::vector<double> sample_objectives;     // per sample (for the distribution plot)
   std::vector<std::vector<double>> sample_terms;  // per objective term, per sample (NaN: undefined)
-  std::vector<bool> sample_feasible;
   double wall_time_s = 0;
   bool cancelled = false;                    // stopped early: the counts cover fewer samples
 };
