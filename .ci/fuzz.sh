@@ -4,7 +4,8 @@
 # designs (lqr, dlqr, lqrd, place, the stabilisability test) on raw small matrices plus the CSV
 # road reader (fuzz/design_fuzz.cc, the other half), and fails on any finding (crash, sanitizer
 # report, leak, uncaught exception, timeout, out-of-memory). Needs the Debian packages clang-14 libclang-rt-14-dev besides the
-# project's own. Usage: .ci/fuzz.sh [seconds]   (default 60; FUZZ_JOBS=2 runs two workers)
+# project's own. Usage: .ci/fuzz.sh [seconds]   (default 60; FUZZ_JOBS=2 runs two workers;
+# FUZZ_SEED=n a fixed seed)
 # A finding is left in build-asan/findings/ (crash-*, leak-*, timeout-*, oom-*): add it to
 # tests/bad_inputs/ with its expectation, fix the loader, and run again.
 set -euo pipefail
@@ -28,6 +29,10 @@ export GAINTUNE_FUZZ_BASE_DIR="$PWD/fuzz/corpus"  # relative CSV paths of the se
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:${ASAN_OPTIONS:-}"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:${UBSAN_OPTIONS:-}"
 common=(-timeout=10 -rss_limit_mb=2048 -artifact_prefix="$findings"/ -print_final_stats=1)
+# FUZZ_SEED fixes libFuzzer's random seed: .ci/run uses one, so a CI verdict depends on the
+# change, not on the draw (a slower machine runs a prefix of the same sequence). Unset, every run
+# explores anew: that is how to hunt for findings before they reach CI.
+if [ -n "${FUZZ_SEED:-}" ]; then common+=(-seed="$FUZZ_SEED"); fi
 args=(-max_total_time="$loader_seconds" -max_len=16384 -dict=fuzz/problem.dict "${common[@]}")
 dargs=(-max_total_time="$design_seconds" -max_len=4096 "${common[@]}")
 # New inputs go to the first (scratch) corpus folder; fuzz/corpus and fuzz/design_corpus hold

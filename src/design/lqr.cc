@@ -316,7 +316,7 @@ int Refine(Eigen::MatrixXd& X, int max_steps, ResidualFn residual, CorrectionFn 
   return steps;
 }
 
-LqrResult Finish(const Problem& orig, const Problem& sp, const Scaling& sc,
+LqrResult Finish(const char* fn, const Problem& orig, const Problem& sp, const Scaling& sc,
                  const Eigen::MatrixXd& Xs, bool discrete) {
   const Eigen::Index n = orig.A.rows();
   LqrResult out;
@@ -325,6 +325,12 @@ LqrResult Finish(const Problem& orig, const Problem& sp, const Scaling& sc,
   out.K = sc.s.asDiagonal() * rs.K * di.asDiagonal();
   out.X = di.asDiagonal() * Xs * di.asDiagonal();
   out.X = 0.5 * (out.X + out.X.transpose()).eval();
+  // A finite problem whose solution overflows (a mode reachable only through an input gain near
+  // the underflow limit) has no solution to working precision; SciPy's solve_continuous_are
+  // refuses it too ("Failed to find a finite solution").
+  if (!Xs.allFinite() || !out.K.allFinite() || !out.X.allFinite()) {
+    NoSolution(fn, sp, "the Riccati solution or the gain overflows (not finite in double precision)");
+  }
   const Eigen::MatrixXd Acl = sp.A - sp.B * rs.K;
   out.closed_loop_poles = Eigenvalues(Acl);
   const Residual ro = discrete ? DareResidual(orig, out.X) : CareResidual(orig, out.X);
@@ -432,7 +438,7 @@ LqrResult ContinuousLqr(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
         const Eigen::MatrixXd Acl = sp.A - sp.B * res.K;
         return linalg::SolveContinuousLyapunov(Acl, res.res.cast<double>());
       });
-  LqrResult out = Finish(orig, sp, sc, Xs, /*discrete=*/false);
+  LqrResult out = Finish(fn, orig, sp, sc, Xs, /*discrete=*/false);
   RequireStableLoop(fn, sp, out.closed_loop_poles, /*discrete=*/false);
   out.warnings = warnings;
   out.refinement_steps = steps;
@@ -486,7 +492,7 @@ LqrResult DiscreteLqr(const Eigen::MatrixXd& Ad, const Eigen::MatrixXd& Bd,
         const Eigen::MatrixXd Acl = sp.A - sp.B * res.K;
         return linalg::SolveDiscreteLyapunov(Acl, res.res.cast<double>());
       });
-  LqrResult out = Finish(orig, sp, sc, Xs, /*discrete=*/true);
+  LqrResult out = Finish(fn, orig, sp, sc, Xs, /*discrete=*/true);
   RequireStableLoop(fn, sp, out.closed_loop_poles, /*discrete=*/true);
   out.warnings = warnings;
   out.refinement_steps = steps;

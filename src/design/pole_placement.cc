@@ -216,12 +216,19 @@ void MatchPoles(const Eigen::VectorXcd& p, const Eigen::VectorXcd& got, Placemen
   }
 }
 
+// Finite A, B and poles can still give a gain beyond double range (a mode reachable only
+// through an input near the underflow limit): a numerical failure, not a gain.
+void RequireFiniteGain(const Eigen::MatrixXd& K) {
+  if (!K.allFinite()) throw std::runtime_error("PlacePoles: the gain overflows (not finite in double precision)");
+}
+
 PlacementResult PlaceSingleInputRepeated(const Eigen::MatrixXd& As, const Eigen::MatrixXd& Bs, const Eigen::MatrixXd& Wr,
                                          const Eigen::VectorXd& s, const Eigen::VectorXd& d, const Eigen::VectorXcd& p,
                                          int multiplicity, const PlacementOptions& options) {
   PlacementResult out;
   const Eigen::MatrixXd Ks = SingleInputGain(As, Bs.col(0), p, options.rank_tolerance, options.pole_tolerance);
   out.K = Wr * (s.asDiagonal() * Ks * d.cwiseInverse().asDiagonal());
+  RequireFiniteGain(out.K);
   const Eigen::MatrixXd Acl = As - Bs * Ks;
   MatchPoles(p, Eigenvalues(Acl), out);
   // The computed eigenvectors of a Jordan block are nearly parallel: their condition number
@@ -593,6 +600,7 @@ PlacementResult PlacePoles(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   if (!lu.isInvertible()) Fail("the closed-loop eigenvector matrix is singular (poles " + PoleList(p) + ")");
   const Eigen::MatrixXd Ks = -lu.solve(Z.transpose()).transpose();
   out.K = Wr * (s.asDiagonal() * Ks * d.cwiseInverse().asDiagonal());
+  RequireFiniteGain(out.K);
 
   // Achieved poles on the balanced closed loop (eigenvalues are invariant under the scaling).
   MatchPoles(p, Eigenvalues(As - Bs * Ks), out);

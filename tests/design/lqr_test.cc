@@ -387,6 +387,19 @@ TEST(LqrDiagnostics, HamiltonianOnImaginaryAxisIsARuntimeError) {
               HasSubstr("ContinuousLqr: the Hamiltonian has eigenvalues on the imaginary axis"));
 }
 
+TEST(LqrDiagnostics, OverflowingSolutionIsARuntimeErrorNotAnInfiniteGain) {
+  // Found by fuzz/design_fuzz.cc (fuzz/design_corpus/lqr_overflowing_gain): finite data whose
+  // unstable mode (+1) is reached only through an input gain of 1e-13, with a weight of 7e-30.
+  // SciPy's solve_continuous_are refuses it too ("Failed to find a finite solution"); before the
+  // check the gain came back as [inf inf].
+  MatrixXd A(2, 2), B(2, 1), Q = MatrixXd::Zero(2, 2), R(1, 1);
+  A << -1, 0, 25232932864.0, 1;
+  B << 1.1368683772161603e-13, 2.2204460492503131e-16;
+  Q(1, 1) = 7.0997481469891062e-30;
+  R << 0.00244140625;
+  EXPECT_THROW(ContinuousLqr(A, B, Q, R, MatrixXd(), LqrOptions{}), std::runtime_error);
+}
+
 TEST(LqrDiagnostics, SizesAndSymmetry) {
   EXPECT_THAT(MessageOf([] {
                 ContinuousLqr(MatrixXd::Identity(2, 2), MatrixXd::Identity(3, 1), MatrixXd::Identity(2, 2),
