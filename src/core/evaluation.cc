@@ -32,9 +32,15 @@ std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_fina
   Eigen::MatrixXd M = L.discrete ? Eigen::MatrixXd(Eigen::MatrixXd::Identity(Acl.rows(), Acl.cols()) - Acl)
                                  : Eigen::MatrixXd(-Acl);
   const Eigen::VectorXd xi = M.partialPivLu().solve(bcl * s_final);
-  if (L.saturates()) {
+  if (L.nonlinear()) {
     const Eigen::VectorXd u = L.Cu * xi + L.du * s_final;
-    if ((u.cwiseAbs().array() > L.umax.array()).any()) return std::nullopt;
+    if (L.saturates() && (u.cwiseAbs().array() > L.umax.array()).any()) return std::nullopt;
+    // A force element beyond its bound in steady state (a wheel that stays off the ground, a
+    // suspension resting on its stop): not the linear loop's steady state.
+    for (const sim::LoopElement& e : L.elements) {
+      const double v = e.c.dot(xi) + e.eu.dot(u) + e.d * s_final;
+      if (v > e.hi || v < e.lo) return std::nullopt;
+    }
   }
   Eigen::VectorXd y = Ccl * xi + dcl * s_final;
   // A steady state that cancels to rounding is zero (a suspension deflection after a road step):
@@ -66,6 +72,15 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   if (options.selective) {
     selection_.rows = options.outputs;  // kept between calls: no allocation per candidate
     if (comfort) selection_.rows.push_back(L.weighted_acceleration_row);
+    // Time airborne with a tyre that lifts off, time on a bump stop: from the elements' linear
+    // values, with the outputs they belong to.
+    auto selected = [&](int row) {
+      return std::find(selection_.rows.begin(), selection_.rows.end(), row) != selection_.rows.end();
+    };
+    const int contact = L.ElementIndex(plant::ElementKind::kTyreContact);
+    if (contact >= 0 && selected(roles.dynamic_tyre_force)) selection_.rows.push_back(L.elements[contact].row);
+    const int stop = L.ElementIndex(plant::ElementKind::kBumpStop);
+    if (stop >= 0 && selected(roles.suspension_deflection)) selection_.rows.push_back(L.elements[stop].row);
     selection_.control = options.control;
   }
   const sim::OutputSelection* sel = options.selective ? &selection_ : nullptr;
@@ -75,7 +90,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
 
   if (options.cross_check && out->status.ok && !P.is_discrete()) {
     // Only a loop that stayed linear has an exact twin; a saturated one is CVODE only.
-    const bool linear = !L.saturates() || out->status.engine == "exact";
+    const bool linear = !L.nonlinear() || out->status.engine == "exact";
     if (linear) {
       sim::SimulationOptions other = sc.simulation;
       other.engine = out->status.engine == "exact" ? sim::Engine::kCvode : sim::Engine::kExact;
@@ -129,6 +144,7 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   out->max_tyre_load_ratio.reset();
   out->min_tyre_load_N.reset();
   out->airborne_time_s.reset();
+  out->time_on_stop_s.reset();
   out->actuator_limit_reached = out->status.saturation_switches > 0;
   if (!out->status.ok || tr.num_samples() == 0) {
     // No metrics from a run that did not finish (the samples before the failure are not the
@@ -179,15 +195,37 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
     const Eigen::VectorXd aw = tr.Y.row(aw_row).transpose();
     if (aw.allFinite()) out->comfort = metrics::WeightedComfort(aw, tr.t(1) - tr.t(0));
   }
-  if (computed(roles.suspension_deflection))
+  if (computed(roles.suspension_deflection)) {
     out->max_suspension_travel_m = out->outputs[roles.suspension_deflection].peak;
+    const int stop = L.ElementIndex(plant::ElementKind::kBumpStop);
+    const int vrow = stop >= 0 ? tr.RowIndex(L.elements[stop].row) : -1;
+    if (vrow >= 0) {
+      const sim::LoopElement& e = L.elements[stop];
+      const Eigen::VectorXd v = tr.Y.row(vrow).transpose();
+      double on = 0;
+      if (std::isfinite(e.hi)) on += NegativeTime(tr.t, (e.hi - v.array()).matrix());
+      if (std::isfinite(e.lo)) on += NegativeTime(tr.t, (v.array() - e.lo).matrix());
+      out->time_on_stop_s = on;
+    }
+  }
   if (computed(roles.dynamic_tyre_force)) {
     out->max_dynamic_tyre_force_N = out->outputs[roles.dynamic_tyre_force].peak;
     if (roles.static_tyre_load_N > 0) {
       out->max_tyre_load_ratio = *out->max_dynamic_tyre_force_N / roles.static_tyre_load_N;
       const auto load = tr.Y.row(tr.RowIndex(roles.dynamic_tyre_force)).array() + roles.static_tyre_load_N;
-      out->min_tyre_load_N = load.minCoeff();
-      out->airborne_time_s = NegativeTime(tr.t, load.matrix().transpose());
+      const int contact = L.ElementIndex(plant::ElementKind::kTyreContact);
+      // A tyre that lifts off carries no less than zero (the sum Fs + g(v) rounds to 1e-10 N).
+      out->min_tyre_load_N = contact >= 0 ? std::max(0.0, load.minCoeff()) : load.minCoeff();
+      // With lift-off the contact force stops at zero; the time airborne is the time the
+      // contact element's linear value (the force a tyre that could pull would carry) is below
+      // -static load.
+      const int vrow = contact >= 0 ? tr.RowIndex(L.elements[contact].row) : -1;
+      if (contact >= 0 && vrow >= 0) {
+        const Eigen::RowVectorXd free = tr.Y.row(vrow).array() - L.elements[contact].lo;
+        out->airborne_time_s = NegativeTime(tr.t, free.transpose());
+      } else if (contact < 0) {
+        out->airborne_time_s = NegativeTime(tr.t, load.matrix().transpose());
+      }
     }
   }
 }
@@ -296,6 +334,7 @@ std::vector<std::pair<std::string, double>> FlattenMetrics(const ScenarioResult&
   if (r.max_tyre_load_ratio) v.emplace_back("max_tyre_load_ratio", *r.max_tyre_load_ratio);
   if (r.min_tyre_load_N) v.emplace_back("min_tyre_load_N", *r.min_tyre_load_N);
   if (r.airborne_time_s) v.emplace_back("airborne_time_s", *r.airborne_time_s);
+  if (r.time_on_stop_s) v.emplace_back("time_on_stop_s", *r.time_on_stop_s);
   return v;
 }
 

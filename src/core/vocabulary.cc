@@ -162,9 +162,11 @@ const std::vector<VocabularyEntry<Metric>>& VocabularyTable<Metric>() {
       {Metric::kMaxSuspensionTravel, "max_suspension_travel_m", "per scenario: max |suspension deflection| [m]"},
       {Metric::kMaxTyreLoadRatio, "max_tyre_load_ratio", "per scenario: max |dynamic tyre force| / static load"},
       {Metric::kMinTyreLoad, "min_tyre_load_N",
-       "per scenario: static load + min dynamic tyre force, on the linear model (< 0: the wheel would lift off) [N]"},
+       "per scenario: static load + min dynamic tyre force (< 0: a linear tyre pulls, the wheel would lift off; 0 with tyre_lift_off once it does) [N]"},
       {Metric::kAirborneTime, "airborne_time_s",
-       "per scenario: time the linear model's tyre load (static + dynamic, linear between samples) is negative [s]"},
+       "per scenario: time the tyre load of a tyre that could pull (static + dynamic, linear between samples) is negative: with tyre_lift_off the time the wheel is off the ground [s]"},
+      {Metric::kTimeOnStop, "time_on_stop_s",
+       "per scenario: time the suspension deflection is beyond the bump stop's free travel (linear between samples; needs a bump_stop) [s]"},
       {Metric::kStationaryComfortAw, "stationary_comfort_aw",
        "per ISO 8608 scenario: a_w from the Lyapunov equation (no simulation) [m/s^2]"},
       {Metric::kSpectralAbscissa, "spectral_abscissa", "per design: largest real part of the closed-loop poles [1/s]"},
@@ -213,6 +215,7 @@ MetricTraits Traits(Metric m) {
     case Metric::kMaxTyreLoadRatio:
     case Metric::kMinTyreLoad:
     case Metric::kAirborneTime: t.scope = MetricScope::kScenario; t.role = MetricRole::kDynamicTyreForce; break;
+    case Metric::kTimeOnStop: t.scope = MetricScope::kScenario; t.role = MetricRole::kBumpStop; break;
     case Metric::kStationaryComfortAw:
       t.scope = MetricScope::kScenario;
       t.role = MetricRole::kBodyAcceleration;

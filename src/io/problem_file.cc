@@ -93,6 +93,36 @@ plant::QuarterCarParams ReadQuarterCar(const JsonNode& params) {
   return p;
 }
 
+// /controller/actuator: a first-order lag (time_constant_s, or bandwidth_Hz: tau = 1 / (2 pi f))
+// and a force rate limit, each a number (every actuator) or one entry per actuator.
+void ReadActuator(const JsonNode& ac, const plant::StateSpace& P, sim::ControllerStructure* c) {
+  if (!ac.is_object()) ac.Fail("must be an object, got " + TypeName(ac.json()));
+  ac.ExpectObject({"time_constant_s", "bandwidth_Hz", "max_rate_N_per_s", "description", "source"});
+  ac.String("description", std::string());
+  ac.String("source", std::string());
+  if (P.is_discrete()) ac.Fail("actuator dynamics need a continuous-time plant");
+  const int m = P.num_inputs();
+  auto per_actuator = [&](const char* key) {
+    const JsonNode n = ac.At(key);
+    Eigen::VectorXd v = n.is_number() ? Eigen::VectorXd::Constant(m, n.Number()) : n.Vector();
+    if (v.size() != m)
+      n.Fail("has " + std::to_string(v.size()) + " entries, must have one per actuator (" + std::to_string(m) + ")");
+    if ((v.array() <= 0).any()) n.FailValue("must be > 0");
+    return v;
+  };
+  if (ac.Has("time_constant_s") && ac.Has("bandwidth_Hz"))
+    ac.At("bandwidth_Hz").Fail("give time_constant_s or bandwidth_Hz, not both");
+  if (ac.Has("time_constant_s")) c->actuator_time_constant_s = per_actuator("time_constant_s");
+  if (ac.Has("bandwidth_Hz"))
+    c->actuator_time_constant_s = (2 * M_PI * per_actuator("bandwidth_Hz").array()).inverse().matrix();
+  if (ac.Has("max_rate_N_per_s")) {
+    if (c->actuator_time_constant_s.size() == 0)
+      ac.At("max_rate_N_per_s").Fail("a force rate limit needs the actuator's lag (time_constant_s or bandwidth_Hz)");
+    c->max_force_rate_N_per_s = per_actuator("max_rate_N_per_s");
+  }
+  if (c->actuator_time_constant_s.size() == 0) ac.Fail("needs time_constant_s or bandwidth_Hz");
+}
+
 void ReadStateSpace(const JsonNode& pl, const LoaderLimits& limits, Problem* pr) {
   pl.ExpectObject({"type", "description", "A", "B", "E", "E1", "C", "D", "F", "F1", "state_names", "state_units",
                    "input_names", "disturbance_names", "output_names", "output_units",
@@ -625,6 +655,12 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
       if (pr.roles.dynamic_tyre_force < 0 || pr.roles.static_tyre_load_N <= 0)
         n.At("metric").FailValue("needs a dynamic_tyre_force output and a static tyre load (plant roles)");
       break;
+    case MetricRole::kBumpStop:
+      if (pr.plant.elements.empty() ||
+          std::none_of(pr.plant.elements.begin(), pr.plant.elements.end(),
+                       [](const plant::ClipElement& e) { return e.kind == plant::ElementKind::kBumpStop; }))
+        n.At("metric").FailValue("needs a quarter_car plant with a bump_stop");
+      break;
   }
   return r;
 }
@@ -888,9 +924,22 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
     pr.plant_type = *parsed;
   }
   if (pr.plant_type == PlantType::kQuarterCar) {
-    pl.ExpectObject({"type", "description", "params"});
+    pl.ExpectObject({"type", "description", "params", "tyre_lift_off", "bump_stop"});
     pl.String("description", std::string());
     pr.quarter_car = ReadQuarterCar(pl.At("params"));
+    // Nonlinear elements of the quarter car (plant::QuarterCarParams): a tyre that lifts off and
+    // a bump stop beyond the free travel.
+    pr.quarter_car->tyre_lift_off = pl.Bool("tyre_lift_off", false);
+    if (auto bs = pl.Get("bump_stop")) {
+      if (!bs->is_object()) bs->Fail("must be an object, got " + TypeName(bs->json()));
+      bs->ExpectObject({"compression_m", "extension_m", "stiffness_N_per_m", "description"});
+      bs->String("description", std::string());
+      if (!bs->Has("compression_m") && !bs->Has("extension_m"))
+        bs->Fail("needs \"compression_m\" or \"extension_m\" (the free travel to the stop)");
+      pr.quarter_car->bump_stop_compression_m = bs->Has("compression_m") ? bs->Positive("compression_m") : INFINITY;
+      pr.quarter_car->bump_stop_extension_m = bs->Has("extension_m") ? bs->Positive("extension_m") : INFINITY;
+      pr.quarter_car->bump_stop_stiffness_N_per_m = bs->Positive("stiffness_N_per_m");
+    }
     pr.plant = plant::QuarterCarModel(*pr.quarter_car);
     pr.roles = plant::QuarterCarRoles(*pr.quarter_car, pr.plant);
   } else {
@@ -901,7 +950,7 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
 
   // Controller structure.
   if (auto c = root.Get("controller")) {
-    c->ExpectObject({"integral_of", "max_force_N", "description"});
+    c->ExpectObject({"integral_of", "max_force_N", "actuator", "description"});
     c->String("description", std::string());
     if (auto io = c->Get("integral_of")) {
       const auto names = io->StringList();
@@ -923,6 +972,7 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
       if ((v.array() <= 0).any()) mf->FailValue("must be > 0");
       pr.controller.max_force = v;
     }
+    if (auto ac = c->Get("actuator")) ReadActuator(*ac, P, &pr.controller);
   }
   CheckStabilisable(pl, pr);
 
@@ -1061,6 +1111,11 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
       root.At("designs").Index(i).At("algorithm").FailValue(
           "optimises smooth surrogates of the nominal plant only: requirements over_variants \"" +
           std::string(ToString(pr.requirements.over_variants)) + "\" need an NLopt or GT_ algorithm");
+    if (pr.designs[i].tune && pr.designs[i].tune->algorithm == "ipopt" &&
+        (!pr.plant.elements.empty() || pr.controller.has_actuator_dynamics()))
+      root.At("designs").Index(i).At("algorithm").FailValue(
+          "differentiates the loop of an ideal actuator and a linear plant: a plant with tyre_lift_off or a bump_stop, "
+          "or a controller with actuator dynamics, needs an NLopt or GT_ algorithm");
   }
   return pr;
 }

@@ -88,6 +88,7 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r) {
   }
   o["steps"] = r.status.steps;
   o["saturation_switches"] = r.status.saturation_switches;
+  if (r.status.element_switches > 0) o["element_switches"] = r.status.element_switches;
   o["actuator_limit_reached"] = r.actuator_limit_reached;
   OJson outs = OJson::object();
   for (size_t i = 0; i < r.outputs.size(); ++i) {
@@ -122,6 +123,7 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r) {
   o["max_tyre_load_ratio"] = Opt(r.max_tyre_load_ratio);
   o["min_tyre_load_N"] = Opt(r.min_tyre_load_N);
   o["airborne_time_s"] = Opt(r.airborne_time_s);
+  if (r.time_on_stop_s) o["time_on_stop_s"] = *r.time_on_stop_s;
   if (!r.cross_check_engine.empty())
     o["cross_check"] = {{"engine", r.cross_check_engine},
                         {"max_rel_diff", Opt(r.cross_check_max_rel_diff)},
@@ -423,7 +425,7 @@ std::string ResultJson(const Problem& pr, const std::vector<DesignResult>& desig
                      {"max_wall_time_s", sc.simulation.max_wall_time_s},
                      {"settling_band", sc.step_metrics.settling_band}};
   prov["simulation"] = sims;
-  prov["engines"] = "exact: matrix exponential per input piece (Eigen MatrixFunctions); cvode: SUNDIALS CVODES 6.4 BDF, dense, analytic Jacobian, root-found saturation switches";
+  prov["engines"] = "exact: matrix exponential per input piece (Eigen MatrixFunctions); cvode: SUNDIALS CVODES 6.4 BDF, dense, analytic Jacobian, root-found switches of actuator limits and force elements (tyre contact, bump stops)";
   prov["notes"] = info.notes;
   doc["provenance"] = prov;
   return doc.dump(2) + "\n";

@@ -26,6 +26,12 @@ void QuarterCarParams::Validate() const {
   Require(std::isfinite(tyre_damping_Ns_per_m) && tyre_damping_Ns_per_m >= 0,
           "tyre_damping_Ns_per_m", tyre_damping_Ns_per_m, ">= 0");
   Require(std::isfinite(gravity_m_per_s2) && gravity_m_per_s2 > 0, "gravity_m_per_s2", gravity_m_per_s2, "> 0");
+  Require(std::isfinite(bump_stop_stiffness_N_per_m) && bump_stop_stiffness_N_per_m >= 0,
+          "bump_stop_stiffness_N_per_m", bump_stop_stiffness_N_per_m, ">= 0");
+  Require(bump_stop_compression_m > 0, "bump_stop_compression_m", bump_stop_compression_m, "> 0");
+  Require(bump_stop_extension_m > 0, "bump_stop_extension_m", bump_stop_extension_m, "> 0");
+  Require(bump_stop_stiffness_N_per_m == 0 || std::isfinite(bump_stop_compression_m) || std::isfinite(bump_stop_extension_m),
+          "bump_stop_stiffness_N_per_m", bump_stop_stiffness_N_per_m, "0 unless a finite bump-stop travel is given");
 }
 
 StateSpace QuarterCarModel(const QuarterCarParams& p) {
@@ -86,6 +92,30 @@ StateSpace QuarterCarModel(const QuarterCarParams& p) {
     s.F1(i, 0) = rows[i].f1;
     s.output_names.push_back(rows[i].name);
     s.output_units.push_back(rows[i].unit);
+  }
+  if (p.tyre_lift_off) {
+    ClipElement e;
+    e.kind = ElementKind::kTyreContact;
+    e.name = "tyre_contact";
+    e.output = s.OutputIndex("dynamic_tyre_force");
+    e.b = T * Eigen::Vector4d(0, 0, 0, 1 / M2);  // the tyre force acts on the wheel
+    e.f = Eigen::VectorXd::Zero(q);
+    e.f(e.output) = 1;
+    e.lo = -(M1 + M2) * p.gravity_m_per_s2;
+    s.elements.push_back(e);
+  }
+  if (p.bump_stop_stiffness_N_per_m > 0) {
+    ClipElement e;
+    e.kind = ElementKind::kBumpStop;
+    e.name = "bump_stop";
+    e.output = s.OutputIndex("suspension_deflection");
+    const double ks = p.bump_stop_stiffness_N_per_m;
+    e.b = ks * (T * Bq);  // a body-wheel force, as the actuator's
+    e.f = Eigen::VectorXd::Zero(q);
+    e.f(s.OutputIndex("body_acceleration")) = ks / M1;
+    e.lo = -p.bump_stop_compression_m;
+    e.hi = p.bump_stop_extension_m;
+    s.elements.push_back(e);
   }
   s.Complete();
   return s;

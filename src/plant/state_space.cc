@@ -102,6 +102,17 @@ void StateSpace::Complete() {
       throw std::invalid_argument("StateSpace: E1 must be zero for a discrete-time plant");
     if (F1.size() > 0 && F1.norm() != 0)
       throw std::invalid_argument("StateSpace: F1 must be zero for a discrete-time plant");
+    if (!elements.empty())
+      throw std::invalid_argument("StateSpace: force elements (tyre lift-off, bump stops) need a continuous-time plant");
+  }
+  for (size_t j = 0; j < elements.size(); ++j) {
+    const ClipElement& e = elements[j];
+    const std::string at = "StateSpace::elements[" + std::to_string(j) + "] (" + e.name + "): ";
+    if (e.output < 0 || e.output >= q) throw std::invalid_argument(at + "output index out of range");
+    if (e.b.size() != n || e.f.size() != q) throw std::invalid_argument(at + "b must have n entries and f q entries");
+    if (!e.b.allFinite() || !e.f.allFinite()) throw std::invalid_argument(at + "b and f must be finite");
+    if (std::isnan(e.lo) || std::isnan(e.hi) || !(e.lo < e.hi) || (std::isinf(e.lo) && std::isinf(e.hi)))
+      throw std::invalid_argument(at + "needs lo < hi with at least one finite bound");
   }
 }
 

@@ -47,11 +47,112 @@ void CheckGain(const plant::StateSpace& plant, const ControllerStructure& s, con
       throw std::invalid_argument("ControllerStructure: integral output index out of range");
 }
 
+// Appends the lagged actuators' force states: what the plant and integrator rows, the outputs
+// and the elements took from u (Bu, Du, eu) they now take from F; F' = (sat(u) - F) / tau, and a
+// rate limit clips that rate (an element of its own).
+void AddActuatorDynamics(const plant::StateSpace& plant, const ControllerStructure& s, LoopModel* L) {
+  const int m = L->num_inputs(), N0 = L->num_states(), R0 = L->num_rows();
+  std::vector<int> lagged;
+  for (int i = 0; i < m; ++i)
+    if (s.actuator_time_constant_s(i) > 0) lagged.push_back(i);
+  const int nl = static_cast<int>(lagged.size()), N = N0 + nl;
+  Eigen::MatrixXd A0 = Eigen::MatrixXd::Zero(N, N), Bu = Eigen::MatrixXd::Zero(N, m);
+  A0.topLeftCorner(N0, N0) = L->A0;
+  Bu.topRows(N0) = L->Bu;
+  Eigen::MatrixXd C0 = Eigen::MatrixXd::Zero(R0, N);
+  C0.leftCols(N0) = L->C0;
+  Eigen::MatrixXd Cu = Eigen::MatrixXd::Zero(m, N);
+  Cu.leftCols(N0) = L->Cu;
+  Eigen::VectorXd b0 = Eigen::VectorXd::Zero(N);
+  b0.head(N0) = L->b0;
+  for (LoopElement& e : L->elements) e.c.conservativeResizeLike(Eigen::RowVectorXd::Zero(N));
+  for (int a = 0; a < nl; ++a) {
+    const int i = lagged[a], col = N0 + a;
+    const double tau = s.actuator_time_constant_s(i);
+    A0.block(0, col, N0, 1) = L->Bu.col(i);
+    Bu.col(i).head(N0).setZero();
+    A0(col, col) = -1 / tau;
+    Bu(col, i) = 1 / tau;
+    C0.col(col) = L->Du.col(i);
+    L->Du.col(i).setZero();
+    for (LoopElement& e : L->elements) {
+      e.c(col) = e.eu(i);
+      e.eu(i) = 0;
+    }
+  }
+  if (L->has_elements()) L->Bw.conservativeResizeLike(Eigen::MatrixXd::Zero(N, L->Bw.cols()));
+  L->A0 = std::move(A0);
+  L->Bu = std::move(Bu);
+  L->C0 = std::move(C0);
+  L->Cu = std::move(Cu);
+  L->b0 = std::move(b0);
+  // The elements' rows of Y hold their v: refresh them after the change of columns.
+  for (const LoopElement& e : L->elements) L->C0.row(e.row) = e.c;
+  for (const LoopElement& e : L->elements) L->Du.row(e.row) = e.eu;
+  for (int a = 0; a < nl; ++a) {
+    const int i = lagged[a], col = N0 + a;
+    const double rate = s.max_force_rate_N_per_s.size() ? s.max_force_rate_N_per_s(i) : INFINITY;
+    if (!std::isfinite(rate)) continue;
+    const double tau = s.actuator_time_constant_s(i);
+    LoopElement e;
+    e.kind = plant::ElementKind::kActuatorRate;
+    e.name = "actuator_rate:" + plant.input_names[i];
+    e.c = Eigen::RowVectorXd::Zero(N);
+    e.c(col) = -1 / tau;
+    e.eu = Eigen::RowVectorXd::Zero(m);
+    e.eu(i) = 1 / tau;
+    e.lo = -rate;
+    e.hi = rate;
+    const int R = L->num_rows();
+    e.row = R;
+    L->C0.conservativeResize(R + 1, Eigen::NoChange);
+    L->C0.row(R) = e.c;
+    L->Du.conservativeResize(R + 1, Eigen::NoChange);
+    L->Du.row(R) = e.eu;
+    L->d0.conservativeResize(R + 1);
+    L->d0(R) = 0;
+    L->d1.conservativeResize(R + 1);
+    L->d1(R) = 0;
+    const int ne = static_cast<int>(L->elements.size());
+    Eigen::MatrixXd Bw = Eigen::MatrixXd::Zero(N, ne + 1), Dw = Eigen::MatrixXd::Zero(R + 1, ne + 1);
+    if (ne) {
+      Bw.leftCols(ne) = L->Bw;
+      Dw.topLeftCorner(R, ne) = L->Dw;
+    }
+    Bw(col, ne) = 1;
+    L->Bw = std::move(Bw);
+    L->Dw = std::move(Dw);
+    L->row_names.push_back("element:" + e.name);
+    L->elements.push_back(std::move(e));
+  }
+}
+
+void CheckActuators(const plant::StateSpace& plant, const ControllerStructure& s) {
+  const int m = plant.num_inputs();
+  const auto& tau = s.actuator_time_constant_s;
+  const auto& rate = s.max_force_rate_N_per_s;
+  if (tau.size() != 0 && tau.size() != m)
+    throw std::invalid_argument("ControllerStructure::actuator_time_constant_s must have one entry per input");
+  if (rate.size() != 0 && rate.size() != m)
+    throw std::invalid_argument("ControllerStructure::max_force_rate_N_per_s must have one entry per input");
+  for (int i = 0; i < tau.size(); ++i)
+    if (!(std::isfinite(tau(i)) && tau(i) >= 0))
+      throw std::invalid_argument("ControllerStructure::actuator_time_constant_s must be finite and >= 0");
+  for (int i = 0; i < rate.size(); ++i) {
+    if (!(rate(i) > 0)) throw std::invalid_argument("ControllerStructure::max_force_rate_N_per_s must be > 0");
+    if (std::isfinite(rate(i)) && !(tau.size() && tau(i) > 0))
+      throw std::invalid_argument("ControllerStructure: a force rate limit needs an actuator time constant > 0");
+  }
+  if (s.has_actuator_dynamics() && plant.is_discrete())
+    throw std::invalid_argument("ControllerStructure: actuator dynamics need a continuous-time plant");
+}
+
 }  // namespace
 
 LoopModel BuildLoop(const plant::StateSpace& plant, const ControllerStructure& s,
                     const Eigen::MatrixXd& K, const InputChannel& channel) {
   CheckGain(plant, s, K);
+  CheckActuators(plant, s);
   const int n = plant.num_states(), m = plant.num_inputs(), q = plant.num_outputs();
   // Integrators with a zero gain column do not act on the loop: leave them out.
   std::vector<int> active;
@@ -127,7 +228,50 @@ LoopModel BuildLoop(const plant::StateSpace& plant, const ControllerStructure& s
   for (int a = 0; a < ni; ++a) L.C0(q + n + active[a], n + a) = 1;
   L.row_names = plant.output_names;
   for (const auto& name : s.CoordinateNames(plant)) L.row_names.push_back("z:" + name);
+
+  // Force elements: v from the plant output row (in xi: x = xi + e1 s), corrections into the
+  // plant rows, the integrators of the outputs they change, and the plant outputs.
+  const int ne = static_cast<int>(plant.elements.size());
+  if (ne > 0) {
+    const int R = q + nz;
+    L.C0.conservativeResize(R + ne, Eigen::NoChange);
+    L.Du.conservativeResize(R + ne, Eigen::NoChange);
+    L.d0.conservativeResize(R + ne);
+    L.d1.conservativeResize(R + ne);
+    L.Bw = Eigen::MatrixXd::Zero(N, ne);
+    L.Dw = Eigen::MatrixXd::Zero(R + ne, ne);
+    for (int j = 0; j < ne; ++j) {
+      const plant::ClipElement& pe = plant.elements[j];
+      LoopElement e;
+      e.kind = pe.kind;
+      e.name = pe.name;
+      e.c = Eigen::RowVectorXd::Zero(N);
+      e.c.head(n) = plant.C.row(pe.output);
+      e.eu = plant.D.row(pe.output);
+      e.d = f(pe.output) + plant.C.row(pe.output).dot(e1);
+      e.d1 = f1(pe.output);
+      e.lo = pe.lo;
+      e.hi = pe.hi;
+      e.row = R + j;
+      L.C0.row(R + j) = e.c;
+      L.Du.row(R + j) = e.eu;
+      L.d0(R + j) = e.d;
+      L.d1(R + j) = e.d1;
+      L.Bw.col(j).head(n) = pe.b;
+      for (int a = 0; a < ni; ++a) L.Bw(n + a, j) = h * pe.f(s.integral_outputs[active[a]]);
+      L.Dw.col(j).head(q) = pe.f;
+      L.row_names.push_back("element:" + pe.name);
+      L.elements.push_back(std::move(e));
+    }
+  }
+  if (s.has_actuator_dynamics()) AddActuatorDynamics(plant, s, &L);
   return L;
+}
+
+int LoopModel::ElementIndex(plant::ElementKind kind) const {
+  for (size_t j = 0; j < elements.size(); ++j)
+    if (elements[j].kind == kind) return static_cast<int>(j);
+  return -1;
 }
 
 void AppendOutputFilter(LoopModel* L, int row, const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
@@ -159,6 +303,17 @@ void AppendOutputFilter(LoopModel* L, int row, const Eigen::MatrixXd& A, const E
   Eigen::VectorXd d0 = Eigen::VectorXd::Zero(R + 1), d1 = Eigen::VectorXd::Zero(R + 1);
   d0.head(R) = L->d0;
   d1.head(R) = L->d1;
+  const int ne = static_cast<int>(L->elements.size());
+  if (ne > 0) {
+    Eigen::MatrixXd Bw = Eigen::MatrixXd::Zero(N + nf, ne);
+    Bw.topRows(N) = L->Bw;
+    Bw.bottomRows(nf) = B * L->Dw.row(row);
+    Eigen::MatrixXd Dw = Eigen::MatrixXd::Zero(R + 1, ne);
+    Dw.topRows(R) = L->Dw;
+    L->Bw = std::move(Bw);
+    L->Dw = std::move(Dw);
+    for (LoopElement& e : L->elements) e.c.conservativeResizeLike(Eigen::RowVectorXd::Zero(N + nf));
+  }
   L->A0 = std::move(A0);
   L->Bu = std::move(Bu);
   L->b0 = std::move(b0);

@@ -3,6 +3,8 @@
 // because the right-hand side jumps there). With actuator limits each actuator is in a mode
 // (free, at +limit, at -limit); the right-hand side of a mode is linear and smooth, and the
 // switches are located by CVODE's root finding on u_lin -/+ limit, followed by CVodeReInit.
+// The plant's force elements (LoopElement: tyre contact, bump stops) have modes the same way
+// (free, at hi, at lo), with roots on v - hi and v - lo.
 // CVODE steps on its own (CV_ONE_STEP); the output grid is read off its interpolating
 // polynomial after each step.
 #include <chrono>
@@ -33,7 +35,9 @@ struct CvodeSimulator::Impl {
   const LoopModel* model = nullptr;
   const road::SignalPiece* piece = nullptr;
   std::vector<int> mode;   // 0 free, +1 at +limit, -1 at -limit
+  std::vector<int> emode;  // per force element: 0 free, +1 at hi, -1 at lo
   Eigen::VectorXd u, f;
+  Eigen::RowVectorXd grad;  // Jacobian row of an element's v
   Eigen::MatrixXd Jm;
   std::vector<N_Vector> dky;  // derivatives of the interpolating polynomial at a step's end
 
@@ -52,6 +56,15 @@ struct CvodeSimulator::Impl {
   }
 
   double Input(double t) const { return road::PieceValue(*piece, t); }
+  double InputRate(double t) const { return road::PieceDerivative(*piece, t); }
+
+  // Linear value v of element j at (x, t), with u = Control(x, t) already computed.
+  double ElementValue(int j, const Eigen::Map<const Eigen::VectorXd>& xv, double s, double ds) const {
+    const LoopElement& e = model->elements[j];
+    double v = e.c.dot(xv) + e.d * s + e.d1 * ds;
+    if (e.eu.size()) v += e.eu.dot(u);
+    return v;
+  }
 
   void Control(const double* x, double t) {
     const LoopModel& L = *model;
@@ -71,7 +84,18 @@ struct CvodeSimulator::Impl {
     Eigen::Map<Eigen::VectorXd> dv(N_VGetArrayPointer(ydot), L.num_states());
     dv.noalias() = L.A0 * xv;
     dv.noalias() += L.Bu * self->u;
-    dv += L.b0 * self->Input(t);
+    const double s = self->Input(t);
+    dv += L.b0 * s;
+    if (L.has_elements()) {
+      const double ds = self->InputRate(t);
+      for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
+        const int md = self->emode[j];
+        if (md == 0) continue;
+        const double v = self->ElementValue(j, xv, s, ds);
+        const double bound = md > 0 ? L.elements[j].hi : L.elements[j].lo;
+        dv += L.Bw.col(j) * (bound - v);
+      }
+    }
     return 0;
   }
 
@@ -84,6 +108,16 @@ struct CvodeSimulator::Impl {
     Jv = L.A0;
     for (int i = 0; i < L.num_inputs(); ++i)
       if (self->mode[i] == 0) Jv.noalias() += L.Bu.col(i) * L.Cu.row(i);
+    // An element at a bound: xi' += Bw_j (bound - v), so J -= Bw_j dv/dxi with
+    // dv/dxi = c + eu du/dxi (du/dxi = Cu rows of the free actuators).
+    for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
+      if (self->emode[j] == 0) continue;
+      const LoopElement& e = L.elements[j];
+      self->grad = e.c;
+      for (int i = 0; i < L.num_inputs(); ++i)
+        if (self->mode[i] == 0 && e.eu(i) != 0) self->grad += e.eu(i) * L.Cu.row(i);
+      Jv.noalias() -= L.Bw.col(j) * self->grad;
+    }
     return 0;
   }
 
@@ -92,10 +126,22 @@ struct CvodeSimulator::Impl {
     const LoopModel& L = *self->model;
     Eigen::Map<const Eigen::VectorXd> xv(N_VGetArrayPointer(yv), L.num_states());
     const double s = self->Input(t);
-    for (int i = 0; i < L.num_inputs(); ++i) {
+    const int nsat = L.saturates() ? L.num_inputs() : 0;
+    for (int i = 0; i < nsat; ++i) {
       const double ulin = L.Cu.row(i).dot(xv) + L.du(i) * s;
       g[2 * i] = ulin - L.umax(i);
       g[2 * i + 1] = ulin + L.umax(i);
+    }
+    if (L.has_elements()) {
+      self->Control(N_VGetArrayPointer(yv), t);
+      const double ds = self->InputRate(t);
+      for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
+        const LoopElement& e = L.elements[j];
+        const double v = self->ElementValue(j, xv, s, ds);
+        // An infinite bound is never reached: a constant root function.
+        g[2 * nsat + 2 * j] = std::isfinite(e.hi) ? v - e.hi : -1.0;
+        g[2 * nsat + 2 * j + 1] = std::isfinite(e.lo) ? v - e.lo : 1.0;
+      }
     }
     return 0;
   }
@@ -103,14 +149,38 @@ struct CvodeSimulator::Impl {
   static void Silent(int, const char*, const char*, char*, void*) {}
 
   // Mode from the unsaturated control at (t, x): used at the start and after every jump.
-  void ModesFromState(double t) {
+  // Returns whether a force element's mode changed (a switch at an input breakpoint: the wheel
+  // lifts off when the road's slope drops, not at a root).
+  bool ModesFromState(double t) {
+    bool changed = false;
     const LoopModel& L = *model;
     Eigen::Map<const Eigen::VectorXd> xv(N_VGetArrayPointer(y), L.num_states());
     const double s = Input(t);
-    for (int i = 0; i < L.num_inputs(); ++i) {
-      const double ulin = L.Cu.row(i).dot(xv) + L.du(i) * s;
-      mode[i] = ulin > L.umax(i) ? 1 : (ulin < -L.umax(i) ? -1 : 0);
+    if (L.saturates())
+      for (int i = 0; i < L.num_inputs(); ++i) {
+        const double ulin = L.Cu.row(i).dot(xv) + L.du(i) * s;
+        mode[i] = ulin > L.umax(i) ? 1 : (ulin < -L.umax(i) ? -1 : 0);
+      }
+    if (L.has_elements()) {
+      Control(N_VGetArrayPointer(y), t);
+      const double ds = InputRate(t);
+      for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
+        const double v = ElementValue(j, xv, s, ds);
+        const int md = v > L.elements[j].hi ? 1 : (v < L.elements[j].lo ? -1 : 0);
+        changed = changed || md != emode[j];
+        emode[j] = md;
+      }
     }
+    return changed;
+  }
+
+  // Modes after a root: the rising / falling crossing of each bound.
+  static void Switch(const int* found, int* md) {
+    const int up = found[0], lo = found[1];
+    if (up > 0) *md = 1;
+    else if (up < 0 && *md == 1) *md = 0;
+    if (lo < 0) *md = -1;
+    else if (lo > 0 && *md == -1) *md = 0;
   }
 };
 
@@ -159,7 +229,9 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   };
   if (model.discrete) return fail("CVODE integrates continuous-time loops only", 0, 0);
   const int N = model.num_states();
-  const int nroots = model.saturates() ? 2 * model.num_inputs() : 0;
+  const int nsat = model.saturates() ? model.num_inputs() : 0;
+  const int nelem = static_cast<int>(model.elements.size());
+  const int nroots = 2 * nsat + 2 * nelem;
   int flag = 0;
 
   if (im.N != N) {
@@ -182,6 +254,7 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   }
   im.model = &model;
   im.mode.assign(model.num_inputs(), 0);
+  im.emode.assign(nelem, 0);
   im.u.resize(model.num_inputs());
 
   const double scale = std::max(input.MaxAbs(), 1e-300);
@@ -200,7 +273,7 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
       return fail(Call("CVodeRootInit", flag), flag, 0);
     im.nroots = nroots;
   }
-  if (model.saturates()) im.ModesFromState(0.0);
+  if (model.nonlinear()) im.ModesFromState(0.0);
   std::vector<int> rootsfound(std::max(nroots, 1));
 
   // Output grid, the same as the exact engine's.
@@ -291,7 +364,7 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
       // Cross a breakpoint: the input (and the mode) may jump.
       piece = nxt;
       im.piece = &pieces[piece];
-      if (model.saturates()) im.ModesFromState(t);
+      if (model.nonlinear() && im.ModesFromState(t)) ++st.element_switches;
       if (!restart(t)) return st;
       continue;
     }
@@ -311,14 +384,17 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
       // Samples up to the switch come from the polynomial of the mode that was on.
       if (!fill_to(tret)) return st;
       if ((flag = CVodeGetRootInfo(im.mem, rootsfound.data())) != CV_SUCCESS) return fail(Call("CVodeGetRootInfo", flag), flag, tret);
-      for (int i = 0; i < model.num_inputs(); ++i) {
-        const int up = rootsfound[2 * i], lo = rootsfound[2 * i + 1];
-        if (up > 0) im.mode[i] = 1;
-        else if (up < 0 && im.mode[i] == 1) im.mode[i] = 0;
-        if (lo < 0) im.mode[i] = -1;
-        else if (lo > 0 && im.mode[i] == -1) im.mode[i] = 0;
+      bool saturation = false, element = false;
+      for (int i = 0; i < nsat; ++i) {
+        if (rootsfound[2 * i] || rootsfound[2 * i + 1]) saturation = true;
+        Impl::Switch(&rootsfound[2 * i], &im.mode[i]);
       }
-      ++st.saturation_switches;
+      for (int j = 0; j < nelem; ++j) {
+        if (rootsfound[2 * nsat + 2 * j] || rootsfound[2 * nsat + 2 * j + 1]) element = true;
+        Impl::Switch(&rootsfound[2 * nsat + 2 * j], &im.emode[j]);
+      }
+      if (saturation) ++st.saturation_switches;
+      if (element) ++st.element_switches;
       long nst = 0;
       CVodeGetNumSteps(im.mem, &nst);
       st.steps += nst;
@@ -335,7 +411,7 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
       if (stop == brk) {
         piece = nxt;
         im.piece = &pieces[piece];
-        if (model.saturates()) im.ModesFromState(t);
+        if (model.nonlinear() && im.ModesFromState(t)) ++st.element_switches;
       }
       if (filled + 1 < K && !restart(t)) return st;
     }

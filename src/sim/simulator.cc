@@ -141,7 +141,7 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
   const int K = traj->num_samples();
   const int m = model.num_inputs();
   const bool all = selection == nullptr;
-  const bool control = all || selection->control || model.saturates();
+  const bool control = all || selection->control || model.nonlinear();
   traj->rows = all ? std::vector<int>{} : selection->rows;
   // The selected rows (copies only when selecting; the full path uses the model's own).
   Eigen::MatrixXd C0s, Dus;
@@ -152,6 +152,9 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
     d0s = SelectEntries(model.d0, selection->rows);
     d1s = SelectEntries(model.d1, selection->rows);
   }
+  Eigen::MatrixXd Dws;
+  if (!all && model.has_elements()) Dws = SelectRows(model.Dw, selection->rows);
+  const Eigen::MatrixXd& Dw = all ? model.Dw : Dws;
   const Eigen::MatrixXd& C0 = all ? model.C0 : C0s;
   const Eigen::MatrixXd& Du = all ? model.Du : Dus;
   const Eigen::VectorXd& d0 = all ? model.d0 : d0s;
@@ -164,12 +167,22 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
     traj->U.resize(0, 0);
   }
   traj->Y.resize(C0.rows(), K);
-  if (model.saturates()) {
-    for (int i = 0; i < m; ++i)
-      traj->U.row(i) = traj->U.row(i).cwiseMax(-model.umax(i)).cwiseMin(model.umax(i));
+  if (model.nonlinear()) {
+    if (model.saturates())
+      for (int i = 0; i < m; ++i)
+        traj->U.row(i) = traj->U.row(i).cwiseMax(-model.umax(i)).cwiseMin(model.umax(i));
     traj->Y.noalias() = C0 * traj->xi;
     traj->Y.noalias() += Du * traj->U;
     AddRank1(&traj->Y, d0, traj->s);
+    // Force elements: Y += Dw (g(v) - v), v from the state, the limited force and the input.
+    for (int j = 0; j < static_cast<int>(model.elements.size()); ++j) {
+      const LoopElement& e = model.elements[j];
+      Eigen::RowVectorXd v = e.c * traj->xi;
+      v.noalias() += e.eu * traj->U;
+      v += e.d * traj->s.transpose() + e.d1 * traj->ds.transpose();
+      const Eigen::RowVectorXd corr = v.cwiseMax(e.lo).cwiseMin(e.hi) - v;
+      if ((corr.array() != 0).any()) traj->Y.noalias() += Dw.col(j) * corr;
+    }
   } else {
     // Linear: Y = (C0 + Du Cu) xi + (d0 + Du du) s + d1 s', one product over the samples.
     const Eigen::MatrixXd Ccl = C0 + Du * model.Cu;
@@ -184,6 +197,35 @@ SimulationStatus Simulator::Simulate(const LoopModel& model, const road::Signal&
                                      const SimulationOptions& options, Trajectory* traj,
                                      const OutputSelection* selection) {
   if (selection) selection->Validate(model);
+  if (model.has_elements() && !model.discrete) {
+    // Force elements: the exact engine's linear run is the answer while every element stays
+    // within its bounds and no actuator limit is reached; it runs on the whole state (its
+    // selective path has no element values), then the selection is read off.
+    if (options.engine == Engine::kCvode) return cvode_.Simulate(model, input, options, traj, selection);
+    SimulationStatus st = exact_.Simulate(model, input, options, traj, nullptr);
+    if (!st.ok) return st;
+    std::string reached;
+    Eigen::RowVectorXd ulin;
+    for (int i = 0; i < model.num_inputs() && model.saturates() && reached.empty(); ++i) {
+      ulin = model.Cu.row(i) * traj->xi + model.du(i) * traj->s.transpose();
+      if (ulin.cwiseAbs().maxCoeff() > model.umax(i)) reached = "the actuator limit";
+    }
+    for (const LoopElement& e : model.elements) {
+      if (!reached.empty()) break;
+      const Eigen::RowVectorXd v = traj->Y.row(e.row);  // Y holds v on an element's own row
+      if (v.maxCoeff() > e.hi || v.minCoeff() < e.lo) reached = "the bound of force element " + e.name;
+    }
+    if (reached.empty()) {
+      if (selection) FillOutputs(model, traj, selection);
+      return st;
+    }
+    if (options.engine == Engine::kExact) {
+      st.ok = false;
+      st.message = reached + " is reached: the loop is nonlinear and needs engine cvode";
+      return st;
+    }
+    return cvode_.Simulate(model, input, options, traj, selection);
+  }
   if (model.discrete || options.engine == Engine::kExact || !model.saturates()) {
     if (options.engine == Engine::kCvode && !model.discrete)
       return cvode_.Simulate(model, input, options, traj, selection);

@@ -202,6 +202,7 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
     case Metric::kMaxTyreLoadRatio: return r.max_tyre_load_ratio.value_or(NAN);
     case Metric::kMinTyreLoad: return r.min_tyre_load_N.value_or(NAN);
     case Metric::kAirborneTime: return r.airborne_time_s.value_or(NAN);
+    case Metric::kTimeOnStop: return r.time_on_stop_s.value_or(NAN);
     default: return NAN;
   }
 }
@@ -240,6 +241,7 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
         if (!t.reads_comfort && !need_output(roles.body_acceleration)) o.selective = false;
         break;
       case MetricRole::kSuspensionDeflection:
+      case MetricRole::kBumpStop:  // read off the bump stop's row, selected with the deflection
         if (!need_output(roles.suspension_deflection)) o.selective = false;
         break;
       case MetricRole::kDynamicTyreForce:

@@ -37,6 +37,7 @@ struct ScenarioResult {
   // On the linear model, W = static load: W + min F_dyn (< 0: the wheel would lift off), and the
   // time W + F_dyn < 0 with F_dyn linear between samples.
   std::optional<double> min_tyre_load_N, airborne_time_s;
+  std::optional<double> time_on_stop_s;  // with a bump stop
   bool actuator_limit_reached = false;
   // Cross-check of a linear loop on the other engine: largest relative difference over all
   // numeric metrics (relative to max(|a|, |b|, floor)), and the engine it ran.

@@ -88,7 +88,8 @@ enum class Metric {
   kMaxSuspensionTravel,       // max_suspension_travel_m
   kMaxTyreLoadRatio,
   kMinTyreLoad,               // min_tyre_load_N: static load + min dynamic tyre force [N] (< 0: lift-off)
-  kAirborneTime,              // airborne_time_s: time the linear model's tyre load is negative [s]
+  kAirborneTime,              // airborne_time_s: time the tyre load (of a tyre that could pull) is negative [s]
+  kTimeOnStop,                // time_on_stop_s: time the suspension is beyond its bump stops' free travel [s]
   kStationaryComfortAw,       // Lyapunov a_w on an ISO 8608 road (no simulation)
   // per design
   kSpectralAbscissa,
@@ -100,7 +101,7 @@ enum class Metric {
 
 enum class MetricScope { kOutput, kScenario, kDesign };
 // The plant role a metric reads (plant::SuspensionRoles), if any.
-enum class MetricRole { kNone, kBodyAcceleration, kSuspensionDeflection, kDynamicTyreForce };
+enum class MetricRole { kNone, kBodyAcceleration, kSuspensionDeflection, kDynamicTyreForce, kBumpStop };
 
 struct MetricTraits {
   MetricScope scope = MetricScope::kOutput;

@@ -6,6 +6,8 @@
 // disturbance r, the road height [m]. Positions are deviations from static equilibrium.
 #pragma once
 
+#include <cmath>
+
 #include "gaintune/plant/state_space.h"
 
 namespace gaintune::plant {
@@ -18,6 +20,16 @@ struct QuarterCarParams {
   double tyre_stiffness_N_per_m = 0;         // k2 > 0
   double tyre_damping_Ns_per_m = 0;          // b2 >= 0
   double gravity_m_per_s2 = 9.80665;         // for the static tyre load (M1 + M2) g
+  // Nonlinear elements (plant::ClipElement), off by default (the linear model):
+  //   tyre_lift_off: the tyre force k2 (r - xw) + b2 (r' - xw') + (M1 + M2) g cannot go below
+  //     zero (the wheel leaves the ground; a point contact that does not pull);
+  //   bump stop: beyond the free travel -bump_stop_compression_m <= y <= bump_stop_extension_m
+  //     (y = xs - xw) a stop of stiffness bump_stop_stiffness_N_per_m acts between body and
+  //     wheel (a linear spring, no damping; on when the stiffness is > 0).
+  bool tyre_lift_off = false;
+  double bump_stop_compression_m = INFINITY;   // > 0 (inf: no stop on that side)
+  double bump_stop_extension_m = INFINITY;     // > 0
+  double bump_stop_stiffness_N_per_m = 0;      // >= 0; 0: no bump stop
 
   // Throws std::invalid_argument "QuarterCarParams::sprung_mass_kg = -700 must be > 0".
   void Validate() const;
@@ -26,7 +38,9 @@ struct QuarterCarParams {
 // Outputs: suspension_deflection [m] (y), suspension_velocity [m/s], body_displacement [m],
 // body_velocity [m/s], body_acceleration [m/s^2], wheel_displacement [m],
 // tyre_deflection [m] (xw - r), dynamic_tyre_force [N] (k2 (r - xw) + b2 (r' - xw')),
-// control_force [N] (u).
+// control_force [N] (u). With tyre_lift_off the dynamic_tyre_force row is the contact force
+// minus the static load (>= -static load); with a bump stop body_acceleration includes the
+// stop's force. The elements are StateSpace::elements "tyre_contact" and "bump_stop".
 StateSpace QuarterCarModel(const QuarterCarParams& params);
 
 SuspensionRoles QuarterCarRoles(const QuarterCarParams& params, const StateSpace& model);

@@ -6,6 +6,7 @@
 // discrete-time matrices x[k+1] = A x[k] + B u[k] + E w[k] (E1, F1 must then be zero).
 #pragma once
 
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -13,6 +14,26 @@
 #include <Eigen/Dense>
 
 namespace gaintune::plant {
+
+// A piecewise-linear force element of a plant (tyre lift-off, a bump stop): the linear model
+// holds the force as if the element were linear, and the element corrects it by
+//   x' += b (g(v) - v),   y += f (g(v) - v),   g(v) = min(max(v, lo), hi),
+// where v is the plant output row `output` (its linear value, u the limited actuator force). So a
+// plant whose elements are all within [lo, hi] is exactly its linear model.
+//   tyre lift-off: v = dynamic tyre force, lo = -static load, hi = inf, b and f the force's own
+//                  columns (the tyre cannot pull the wheel down);
+//   bump stop:     v = suspension deflection, [lo, hi] = the free travel, b and f the columns of
+//                  a body-wheel force times the stop stiffness (k_stop (g(v) - v) pushes back).
+// kActuatorRate is the loop's own element (sim::BuildLoop): an actuator's force rate limit.
+enum class ElementKind { kTyreContact, kBumpStop, kActuatorRate };
+struct ClipElement {
+  ElementKind kind = ElementKind::kTyreContact;
+  std::string name;          // e.g. "tyre_contact", "bump_stop"
+  int output = -1;           // the row v of y
+  Eigen::VectorXd b;         // n: effect on x' per unit of g(v) - v
+  Eigen::VectorXd f;         // q: effect on y per unit of g(v) - v
+  double lo = -INFINITY, hi = INFINITY;  // lo < hi, at least one finite
+};
 
 struct StateSpace {
   Eigen::MatrixXd A;   // n x n
@@ -30,6 +51,7 @@ struct StateSpace {
   std::vector<std::string> output_names;       // q
   std::vector<std::string> output_units;       // q
   std::optional<double> sample_time_s;         // present: discrete time
+  std::vector<ClipElement> elements;           // empty: the plant is linear (continuous only)
 
   int num_states() const { return static_cast<int>(A.rows()); }
   int num_inputs() const { return static_cast<int>(B.cols()); }

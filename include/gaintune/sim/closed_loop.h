@@ -8,10 +8,12 @@
 // a road step through a tyre damper into the exact state jump of x at the step:
 //   xi' = A0 xi + Bu u + b0 s,   u = sat(Cu xi + du s),
 //   Y   = C0 xi + Du u + d0 s + d1 s'      (the impulse of s' at a jump is not sampled)
-// The rows of Y are the plant outputs, then the gain coordinates z, then (optionally) the
-// ISO 2631 Wk-weighted body acceleration.
+// The rows of Y are the plant outputs, then the gain coordinates z, then the linear values of
+// the plant's force elements (LoopElement), then (optionally) the ISO 2631 Wk-weighted body
+// acceleration.
 #pragma once
 
+#include <cmath>
 #include <complex>
 #include <string>
 #include <vector>
@@ -22,9 +24,19 @@
 
 namespace gaintune::sim {
 
+// Actuator dynamics (continuous plants): actuator i with time constant tau_i > 0 is a first-order
+// lag between the limited command and the force on the plant,
+//   F_i' = g((sat(u_i) - F_i) / tau_i),   g = clip to [-max_rate_i, max_rate_i] (none: identity),
+// with F_i a loop state after the integrators (not fed back: K acts on z only). The plant's
+// input u_i is then F_i; the limit max_force applies to the command. A rate limit needs a lag.
 struct ControllerStructure {
   std::vector<int> integral_outputs;  // plant output indices integrated into q (sign +y)
   Eigen::VectorXd max_force;          // m entries (> 0), or empty: no actuator limit
+  Eigen::VectorXd actuator_time_constant_s;  // m entries (>= 0; 0: ideal), or empty: ideal
+  Eigen::VectorXd max_force_rate_N_per_s;    // m entries (> 0, inf: none), or empty: none
+  bool has_actuator_dynamics() const {
+    return actuator_time_constant_s.size() > 0 && (actuator_time_constant_s.array() > 0).any();
+  }
 
   int num_integrators() const { return static_cast<int>(integral_outputs.size()); }
   // Names and units of the gain coordinates z: the plant's states then "integral_<output>".
@@ -38,10 +50,28 @@ struct InputChannel {
   int index = 0;  // disturbance or actuator index
 };
 
+// A plant's force element (plant::ClipElement) on the loop's state xi: its linear value
+//   v = c xi + eu u + d s + d1 s'   (u the limited actuator forces),
+// clipped to g(v) = min(max(v, lo), hi), corrects the loop by
+//   xi' += Bw.col(j) (g(v) - v),   Y += Dw.col(j) (g(v) - v).
+// Row `row` of Y is v itself (its name "element:<name>"). While every v is within its bounds the
+// loop is its linear model. A road jump (an ideal step) keeps the linear model's state jump
+// through the tyre damper whatever the elements' modes.
+struct LoopElement {
+  plant::ElementKind kind = plant::ElementKind::kTyreContact;
+  std::string name;
+  Eigen::RowVectorXd c, eu;
+  double d = 0, d1 = 0;
+  double lo = -INFINITY, hi = INFINITY;
+  int row = -1;
+};
+
 struct LoopModel {
   Eigen::MatrixXd A0, Bu, Cu, C0, Du;
   Eigen::VectorXd b0, du, d0, d1;
-  Eigen::VectorXd umax;           // empty: linear loop
+  Eigen::VectorXd umax;           // empty: no actuator limit
+  std::vector<LoopElement> elements;  // empty: no force elements
+  Eigen::MatrixXd Bw, Dw;         // N x elements, rows x elements
   bool discrete = false;
   double sample_time_s = 0;
   int num_plant_outputs = 0;      // rows of Y that are plant outputs
@@ -53,13 +83,19 @@ struct LoopModel {
   int num_inputs() const { return static_cast<int>(Bu.cols()); }
   int num_rows() const { return static_cast<int>(C0.rows()); }
   bool saturates() const { return umax.size() > 0; }
+  bool has_elements() const { return !elements.empty(); }
+  bool nonlinear() const { return saturates() || has_elements(); }
+  // Index of the element of that kind, or -1.
+  int ElementIndex(plant::ElementKind kind) const;
   // The linear (unsaturated) loop: xi' = Acl xi + bcl s, Y = Ccl xi + dcl s + d1 s'.
   void Linear(Eigen::MatrixXd* Acl, Eigen::VectorXd* bcl, Eigen::MatrixXd* Ccl,
               Eigen::VectorXd* dcl) const;
 };
 
 // Builds the loop for one channel. Integral states whose gain column is zero are left out: they
-// would not change anything but add a pole at 0 (the passive design K = 0 is the plant).
+// would not change anything but add a pole at 0 (the passive design K = 0 is the plant). The
+// state is [plant; active integrators; actuator forces of the lagged actuators]; a rate limit is
+// a LoopElement of kind kActuatorRate named "actuator_rate:<input>" (v = (sat(u) - F) / tau).
 // Throws std::invalid_argument when K has the wrong size or is not finite.
 LoopModel BuildLoop(const plant::StateSpace& plant, const ControllerStructure& structure,
                     const Eigen::MatrixXd& K, const InputChannel& channel);

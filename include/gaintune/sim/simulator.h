@@ -74,7 +74,8 @@ struct SimulationStatus {
   double failed_at_s = 0; // failure: time reached
   int flag = 0;           // failure: the library's return flag
   long steps = 0;         // CVODE internal steps, or exact-engine propagation steps
-  int saturation_switches = 0;
+  int saturation_switches = 0;  // CVODE restarts at an actuator-limit switch
+  int element_switches = 0;     // ... at a force element's switch (lift-off, touch-down, stop)
   // Failure: the run stopped at its step bound (SimulationOptions::max_total_steps and
   // max_steps_per_breakpoint) or at max_wall_time_s: the loop's dynamics are too fast for the
   // engine over the horizon.
