@@ -37,6 +37,27 @@ struct Target {
 };
 
 // Null space of [A - lambda I, B]: basis of S and the matching input directions.
+// Numerical rank of [A - p I, B] (n x (n + r)) from its singular values. Its null space, of
+// dimension n + r - rank, holds the closed-loop eigenvector directions of p; a rank below r (the
+// null space would have more directions than there are states) or a singular value that is not
+// finite is a numerical failure of finite but extreme data (B negligible against A - p I), which
+// the placement cannot go on from. (A rank below n at an uncontrollable mode is legitimate: the
+// mode may stay where it is.)
+int SubspaceRank(const Eigen::VectorXd& sv, double rank_tolerance, Eigen::Index n, Eigen::Index r, cd pole) {
+  int rank = 0;
+  for (Eigen::Index i = 0; i < sv.size(); ++i) {
+    if (!std::isfinite(sv(i))) throw std::runtime_error("PlacePoles: the SVD of [A - p I, B] is not finite");
+    if (sv(i) > rank_tolerance * sv(0)) ++rank;
+  }
+  if (rank < r) {
+    std::ostringstream os;
+    os << "PlacePoles: [A - p I, B] has numerical rank " << rank << " at p = " << pole << ", below the "
+       << r << " input(s): B is negligible there to working precision (n = " << n << ")";
+    throw std::runtime_error(os.str());
+  }
+  return rank;
+}
+
 void EigenvectorSubspace(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, Target& t,
                          double rank_tolerance) {
   const Eigen::Index n = A.rows(), r = B.cols();
@@ -47,20 +68,14 @@ void EigenvectorSubspace(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, Tar
     M.leftCols(n) = A - t.pole.real() * Eigen::MatrixXd::Identity(n, n);
     M.rightCols(r) = B;
     Eigen::JacobiSVD<Eigen::MatrixXd> svd(M, Eigen::ComputeFullV);
-    int rank = 0;
-    for (Eigen::Index i = 0; i < svd.singularValues().size(); ++i) {
-      if (svd.singularValues()(i) > rank_tolerance * svd.singularValues()(0)) ++rank;
-    }
+    const int rank = SubspaceRank(svd.singularValues(), rank_tolerance, n, r, t.pole);
     null = svd.matrixV().rightCols(n + r - rank).cast<cd>();
   } else {
     Eigen::MatrixXcd M(n, n + r);
     M.leftCols(n) = A.cast<cd>() - t.pole * Eigen::MatrixXcd::Identity(n, n);
     M.rightCols(r) = B.cast<cd>();
     Eigen::JacobiSVD<Eigen::MatrixXcd> svd(M, Eigen::ComputeFullV);
-    int rank = 0;
-    for (Eigen::Index i = 0; i < svd.singularValues().size(); ++i) {
-      if (svd.singularValues()(i) > rank_tolerance * svd.singularValues()(0)) ++rank;
-    }
+    const int rank = SubspaceRank(svd.singularValues(), rank_tolerance, n, r, t.pole);
     null = svd.matrixV().rightCols(n + r - rank);
   }
   const Eigen::Index d = null.cols();

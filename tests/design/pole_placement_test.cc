@@ -209,6 +209,17 @@ TEST(PlacePolesDiagnostics, MultiplicityAboveRankB) {
                                     "inputs at most 2 closed-loop eigenvectors can share one eigenvalue"));
 }
 
+TEST(PlacePolesDiagnostics, InputsNegligibleAgainstAAreARuntimeErrorNotACrash) {
+  // Found by fuzz/design_fuzz.cc (fuzz/design_corpus/place_degenerate_subspace): B is invertible,
+  // but against the -4.7e12 entry of A its singular values (about 0.5) are below the rank
+  // tolerance, so [A - p I, B] has numerical rank 2 < 3 inputs and the eigenvector subspace would
+  // have more directions than states (an out-of-range block before the check).
+  MatrixXd A(3, 3), B(3, 3);
+  A << 2.7755575615628914e-15, 0, 3.5527136788005009e-15, 0, 0, -4741643894784.0, 0.015625, 0, 3.5625;
+  B << 9.3132257461547852e-10, 0, -0.5, -0.5, -0.5, -0.5, -0.5, -8.8817841970012523e-16, 3.219646771412954e-15;
+  EXPECT_THROW(PlacePoles(A, B, VectorXcd::Zero(3)), std::runtime_error);
+}
+
 TEST(PlacePolesDiagnostics, UncontrollableModeCannotMove) {
   MatrixXd A(2, 2), B(2, 1);
   A << -0.5, 0, 0, 2;
