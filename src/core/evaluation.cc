@@ -199,7 +199,10 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
     out->max_suspension_travel_m = out->outputs[roles.suspension_deflection].peak;
     const int stop = L.ElementIndex(plant::ElementKind::kBumpStop);
     const int vrow = stop >= 0 ? tr.RowIndex(L.elements[stop].row) : -1;
-    if (vrow >= 0) {
+    const auto& clipped = out->status.element_clipped_time_s;
+    if (stop >= 0 && clipped.size() == L.elements.size()) {
+      out->time_on_stop_s = clipped[stop];  // between the located switches
+    } else if (vrow >= 0) {
       const sim::LoopElement& e = L.elements[stop];
       const Eigen::VectorXd v = tr.Y.row(vrow).transpose();
       double on = 0;
@@ -220,7 +223,10 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
       // contact element's linear value (the force a tyre that could pull would carry) is below
       // -static load.
       const int vrow = contact >= 0 ? tr.RowIndex(L.elements[contact].row) : -1;
-      if (contact >= 0 && vrow >= 0) {
+      const auto& clipped = out->status.element_clipped_time_s;
+      if (contact >= 0 && clipped.size() == L.elements.size()) {
+        out->airborne_time_s = clipped[contact];  // between the located lift-off and touch-down
+      } else if (contact >= 0 && vrow >= 0) {
         const Eigen::RowVectorXd free = tr.Y.row(vrow).array() - L.elements[contact].lo;
         out->airborne_time_s = NegativeTime(tr.t, free.transpose());
       } else if (contact < 0) {

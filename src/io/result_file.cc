@@ -89,6 +89,7 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r) {
   o["steps"] = r.status.steps;
   o["saturation_switches"] = r.status.saturation_switches;
   if (r.status.element_switches > 0) o["element_switches"] = r.status.element_switches;
+  if (r.status.rerun_for_switches) o["rerun_for_switches"] = true;
   o["actuator_limit_reached"] = r.actuator_limit_reached;
   OJson outs = OJson::object();
   for (size_t i = 0; i < r.outputs.size(); ++i) {

@@ -36,6 +36,8 @@ struct CvodeSimulator::Impl {
   const road::SignalPiece* piece = nullptr;
   std::vector<int> mode;   // 0 free, +1 at +limit, -1 at -limit
   std::vector<int> emode;  // per force element: 0 free, +1 at hi, -1 at lo
+  std::vector<double> clipped_since, clipped_time;  // per element: start of its bound mode, total
+  bool missed = false;     // a grid sample of a free element lies beyond its bound
   Eigen::VectorXd u, f;
   Eigen::RowVectorXd grad;  // Jacobian row of an element's v
   Eigen::MatrixXd Jm;
@@ -64,6 +66,15 @@ struct CvodeSimulator::Impl {
     double v = e.c.dot(xv) + e.d * s + e.d1 * ds;
     if (e.eu.size()) v += e.eu.dot(u);
     return v;
+  }
+
+  // Element j enters mode md at time t: the time it spends at a bound is summed between the
+  // located switches (root finding), not between samples.
+  void SetElementMode(int j, int md, double t) {
+    if (md == emode[j]) return;
+    if (emode[j] != 0) clipped_time[j] += t - clipped_since[j];
+    if (md != 0) clipped_since[j] = t;
+    emode[j] = md;
   }
 
   void Control(const double* x, double t) {
@@ -168,7 +179,7 @@ struct CvodeSimulator::Impl {
         const double v = ElementValue(j, xv, s, ds);
         const int md = v > L.elements[j].hi ? 1 : (v < L.elements[j].lo ? -1 : 0);
         changed = changed || md != emode[j];
-        emode[j] = md;
+        SetElementMode(j, md, t);
       }
     }
     return changed;
@@ -198,6 +209,22 @@ CvodeSimulator::~CvodeSimulator() = default;
 SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Signal& input,
                                           const SimulationOptions& options, Trajectory* traj,
                                           const OutputSelection* selection) {
+  SimulationStatus st = Run(model, input, options, traj, selection, 0.0);
+  // A switch CVODE stepped over (an excursion beyond a bound shorter than a step): run again
+  // with steps no longer than a quarter of the output step, so that every switch the output
+  // grid can show is located.
+  if (st.ok && impl_->missed) {
+    const long first = st.steps;
+    st = Run(model, input, options, traj, selection, 0.25 * options.output_step_s);
+    st.steps += first;
+    st.rerun_for_switches = true;
+  }
+  return st;
+}
+
+SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal& input,
+                                     const SimulationOptions& options, Trajectory* traj,
+                                     const OutputSelection* selection, double max_step) {
   options.Validate();
   SimulationStatus st;
   st.engine = "cvode";
@@ -255,6 +282,9 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   im.model = &model;
   im.mode.assign(model.num_inputs(), 0);
   im.emode.assign(nelem, 0);
+  im.clipped_since.assign(nelem, 0.0);
+  im.clipped_time.assign(nelem, 0.0);
+  im.missed = false;
   im.u.resize(model.num_inputs());
 
   const double scale = std::max(input.MaxAbs(), 1e-300);
@@ -268,6 +298,7 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   if ((flag = CVodeReInit(im.mem, 0.0, im.y)) != CV_SUCCESS) return fail(Call("CVodeReInit", flag), flag, 0);
   if ((flag = CVodeSStolerances(im.mem, options.rtol, atol)) != CV_SUCCESS) return fail(Call("CVodeSStolerances", flag), flag, 0);
   if ((flag = CVodeSetMaxNumSteps(im.mem, options.max_steps)) != CV_SUCCESS) return fail(Call("CVodeSetMaxNumSteps", flag), flag, 0);
+  if ((flag = CVodeSetMaxStep(im.mem, max_step)) != CV_SUCCESS) return fail(Call("CVodeSetMaxStep", flag), flag, 0);
   if (im.nroots != nroots) {
     if ((flag = CVodeRootInit(im.mem, nroots, nroots ? Impl::Roots : nullptr)) != CV_SUCCESS)
       return fail(Call("CVodeRootInit", flag), flag, 0);
@@ -324,6 +355,21 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
         const double* cj = N_VGetArrayPointer(dky[j]);
         const double f = d / (j + 1);
         for (int i = 0; i < N; ++i) x[i] = cj[i] + x[i] * f;
+      }
+      if (nelem > 0 && !im.missed) {
+        // A free element beyond its bound at a sample: the excursion began and ended within one
+        // step, so the root finding (signs at step ends) did not see it.
+        Eigen::Map<const Eigen::VectorXd> xv(x, N);
+        const double tk = traj->t(filled), sk = im.Input(tk), dsk = im.InputRate(tk);
+        im.Control(x, tk);
+        for (int j = 0; j < nelem && !im.missed; ++j) {
+          if (im.emode[j] != 0) continue;
+          const LoopElement& e = model.elements[j];
+          const double v = im.ElementValue(j, xv, sk, dsk);
+          if (v > e.hi + 100 * options.rtol * std::abs(e.hi) + atol ||
+              v < e.lo - 100 * options.rtol * std::abs(e.lo) - atol)
+            im.missed = true;
+        }
       }
     }
     return true;
@@ -391,7 +437,9 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
       }
       for (int j = 0; j < nelem; ++j) {
         if (rootsfound[2 * nsat + 2 * j] || rootsfound[2 * nsat + 2 * j + 1]) element = true;
-        Impl::Switch(&rootsfound[2 * nsat + 2 * j], &im.emode[j]);
+        int md = im.emode[j];
+        Impl::Switch(&rootsfound[2 * nsat + 2 * j], &md);
+        im.SetElementMode(j, md, tret);
       }
       if (saturation) ++st.saturation_switches;
       if (element) ++st.element_switches;
@@ -419,6 +467,8 @@ SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Si
   long nst = 0;
   CVodeGetNumSteps(im.mem, &nst);
   if (std::abs(t - options.horizon_s) > eps) st.steps += nst;  // not yet counted at the horizon stop
+  for (int j = 0; j < nelem; ++j) im.SetElementMode(j, 0, options.horizon_s);
+  st.element_clipped_time_s = im.clipped_time;
   finish();
   return st;
 }

@@ -217,6 +217,7 @@ SimulationStatus Simulator::Simulate(const LoopModel& model, const road::Signal&
     }
     if (reached.empty()) {
       if (selection) FillOutputs(model, traj, selection);
+      st.element_clipped_time_s.assign(model.elements.size(), 0.0);
       return st;
     }
     if (options.engine == Engine::kExact) {

@@ -114,20 +114,20 @@ TEST(ForceElements, CvodeMatchesTheScipyHybridReference) {
     EXPECT_GE(Fs + tr.Y.row(ft).minCoeff(), c.at("tyre_lift_off").get<bool>() ? -1e-9 : -INFINITY);
     ASSERT_TRUE(r.min_tyre_load_N && r.airborne_time_s);
     EXPECT_NEAR(*r.min_tyre_load_N, c.at("min_contact_force_N").get<double>(), tol_f);
-    // Airborne time from the 1 ms samples of the free tyre force (linear between samples)
-    // against the reference's exact event times: within 1e-5 s per switch, plus one output step
-    // where the force jumps (the ramp's end, where r' drops and b2 r' with it: the interpolation
-    // spans the jump).
-    const bool jump = c.at("road").at("type") == "ramp_step";
+    // Airborne time: with lift-off, between CVODE's located switches, against the reference's
+    // event times (1e-7 s per switch); without it, from the 1 ms samples of the load (linear
+    // between samples), within one output step of the exact value where the load jumps (the
+    // ramp's end, where r' drops and b2 r' with it) and 1e-5 s per crossing.
+    const bool lift = c.at("tyre_lift_off").get<bool>();
     EXPECT_NEAR(*r.airborne_time_s, c.at("airborne_time_s").get<double>(),
-                1e-5 * static_cast<double>(c.at("events").size()) + (jump ? 1e-3 : 0.0));
-    // Time on the stop: the deflection is continuous, so 1e-5 s per switch.
+                lift ? 1e-7 * static_cast<double>(c.at("events").size()) : 1e-3 + 6e-5);
+    // Time on the stop, between the located switches: 1e-7 s per switch.
     if (c.at("bump_stop").is_null()) {
       EXPECT_FALSE(r.time_on_stop_s);
     } else {
       ASSERT_TRUE(r.time_on_stop_s);
       EXPECT_NEAR(*r.time_on_stop_s, c.at("time_on_stop_s").get<double>(),
-                  1e-5 * static_cast<double>(c.at("events").size()));
+                  1e-7 * static_cast<double>(c.at("events").size()));
     }
     ASSERT_TRUE(r.max_suspension_travel_m);
     EXPECT_NEAR(*r.max_suspension_travel_m, c.at("max_abs_deflection_m").get<double>(), tol_x);

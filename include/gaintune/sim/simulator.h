@@ -76,6 +76,12 @@ struct SimulationStatus {
   long steps = 0;         // CVODE internal steps, or exact-engine propagation steps
   int saturation_switches = 0;  // CVODE restarts at an actuator-limit switch
   int element_switches = 0;     // ... at a force element's switch (lift-off, touch-down, stop)
+  // Per LoopElement: the time it spent at a bound, between the located switches (exact engine:
+  // 0, it runs only while no element reaches its bound); empty without elements.
+  std::vector<double> element_clipped_time_s;
+  // CVODE ran twice: the first run stepped over an element's excursion beyond its bound that
+  // the output grid shows, the second bounded its steps by a quarter of the output step.
+  bool rerun_for_switches = false;
   // Failure: the run stopped at its step bound (SimulationOptions::max_total_steps and
   // max_steps_per_breakpoint) or at max_wall_time_s: the loop's dynamics are too fast for the
   // engine over the horizon.
@@ -140,6 +146,8 @@ class CvodeSimulator {
                             const SimulationOptions& options, Trajectory* traj,
                             const OutputSelection* selection = nullptr);
  private:
+  SimulationStatus Run(const LoopModel& model, const road::Signal& input, const SimulationOptions& options,
+                       Trajectory* traj, const OutputSelection* selection, double max_step);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
