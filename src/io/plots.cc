@@ -28,6 +28,12 @@ std::string ShellQuote(const std::string& s) {
   return out + "'";
 }
 
+bool HasPoints(const Curve& c) {
+  for (Eigen::Index k = 0; k < c.y.size(); ++k)
+    if (std::isfinite(c.y(k))) return true;
+  return false;
+}
+
 }  // namespace
 
 bool PlottingAvailable() {
@@ -48,11 +54,13 @@ std::string PlotPanels(const std::string& png_path, const std::string& title, co
     fs::remove(tmp_png, ec);
   };
   {
-    // One gnuplot data block per curve, separated by two blank lines (index i).
+    // One gnuplot data block per curve with a finite point, separated by two blank lines
+    // (index i; gnuplot does not count an empty block).
     std::ofstream out(data);
     if (!out) return "cannot write " + data.string();
     for (const auto& p : panels)
       for (const auto& c : p.curves) {
+        if (!HasPoints(c)) continue;
         for (Eigen::Index k = 0; k < c.x.size(); ++k)
           if (std::isfinite(c.y(k))) out << c.x(k) << " " << c.y(k) << "\n";
         out << "\n\n";
@@ -67,12 +75,23 @@ std::string PlotPanels(const std::string& png_path, const std::string& title, co
   int index = 0;
   for (const auto& p : panels) {
     gp << "set ylabel " << Quote(p.ylabel) << "\n" << (p.log_y ? "set logscale y\n" : "unset logscale y\n");
+    // A curve without a finite point (a tuner that never found a feasible one) keeps its key
+    // entry; a panel with none gets fixed ranges and a note (gnuplot refuses an empty plot).
+    bool any = false;
+    for (const auto& c : p.curves) any = any || HasPoints(c);
+    if (!any) gp << "set xrange [0:1]\nset yrange [1:10]\nset label 1 'no finite points' at graph 0.5,0.5 center\n";
     gp << "plot ";
     for (size_t i = 0; i < p.curves.size(); ++i) {
       if (i) gp << ", ";
-      gp << Quote(data.string()) << " index " << index++ << " with lines lw 1.5 title " << Quote(p.curves[i].label);
+      if (HasPoints(p.curves[i])) {
+        gp << Quote(data.string()) << " index " << index++ << " with lines lw 1.5 title " << Quote(p.curves[i].label);
+      } else {
+        gp << "NaN with lines lw 1.5 title " << Quote(p.curves[i].label + " (no finite points)");
+      }
     }
+    if (p.curves.empty()) gp << "NaN notitle";
     gp << "\n";
+    if (!any) gp << "unset label 1\nset autoscale x\nset autoscale y\n";
   }
   gp << "unset multiplot\n";
   {
