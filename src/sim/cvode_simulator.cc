@@ -366,9 +366,8 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
           if (im.emode[j] != 0) continue;
           const LoopElement& e = model.elements[j];
           const double v = im.ElementValue(j, xv, sk, dsk);
-          if (v > e.hi + 100 * options.rtol * std::abs(e.hi) + atol ||
-              v < e.lo - 100 * options.rtol * std::abs(e.lo) - atol)
-            im.missed = true;
+          // Strictly beyond, as FillOutputs clips the samples: dynamics and outputs agree.
+          if (v > e.hi || v < e.lo) im.missed = true;
         }
       }
     }

@@ -251,3 +251,49 @@ TEST(ActuatorDynamics, LagAddsItsPoleAndLoaderChecks) {
 
 }  // namespace
 }  // namespace gaintune
+
+namespace gaintune {
+namespace {
+
+TEST(ForceElements, ASwitchSteppedOverIsRunAgainSoDynamicsAndOutputsAgree) {
+  // The passive quarter car (b2 = 1.7 kN s/m) on a 7 cm half-sine bump peaks at 93.578 mm on the
+  // 1 ms grid (compression); with stops 1e-5 of that short, the exact engine's samples cross them, and CVODE
+  // at rtol 1e-3 steps over the excursion. Its samples then show the deflection beyond the stop
+  // while its dynamics had no stop: it runs again with short steps (rerun_for_switches), after
+  // which no sample of the (still free) element is beyond its bound, so the outputs, which clip
+  // at the samples, carry no stop force the dynamics did not have.
+  const double peak = 0.09357841918128301, bound = peak * (1 - 1e-5);
+  Json j = {{"name", "missed_switch"},
+            {"plant",
+             {{"type", "quarter_car"},
+              {"params",
+               {{"sprung_mass_kg", 700},
+                {"unsprung_mass_kg", 90},
+                {"suspension_stiffness_N_per_m", 62000},
+                {"suspension_damping_Ns_per_m", 500},
+                {"tyre_stiffness_N_per_m", 570000},
+                {"tyre_damping_Ns_per_m", 1700}}}}},
+            {"simulation", {{"horizon_s", 3}, {"output_step_s", 0.001}, {"rtol", 1e-3}, {"atol", 1e-6}}},
+            {"scenarios", {{{"name", "bump"}, {"channel", "road"},
+                            {"input", {{"type", "bump"}, {"amplitude", 0.07}, {"duration_s", 0.5}}}}}},
+            {"designs", {{{"name", "k"}, {"K", {{0, 0, 0, 0}}}}}}};
+  const SimRun linear = Simulate(j);
+  const int y = linear.problem.plant.OutputIndex("suspension_deflection");
+  ASSERT_NEAR(linear.design.scenarios.at(0).trajectory.Y.row(y).cwiseAbs().maxCoeff(), peak, 1e-12);
+  j["plant"]["bump_stop"] = {{"compression_m", bound}, {"extension_m", bound}, {"stiffness_N_per_m", 1e6}};
+  const SimRun run = Simulate(j);
+  const ScenarioResult& r = run.design.scenarios.at(0);
+  ASSERT_TRUE(r.status.ok) << r.status.message;
+  EXPECT_EQ(r.status.engine, "cvode");
+  EXPECT_TRUE(r.status.rerun_for_switches);
+  const sim::Trajectory& tr = r.trajectory;
+  if (r.status.element_switches == 0) {
+    EXPECT_LE(tr.Y.row(y).cwiseAbs().maxCoeff(), bound);
+    EXPECT_EQ(*r.time_on_stop_s, 0.0);
+  } else {
+    EXPECT_GT(*r.time_on_stop_s, 0.0);
+  }
+}
+
+}  // namespace
+}  // namespace gaintune
