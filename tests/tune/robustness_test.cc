@@ -69,7 +69,7 @@ TEST(Robustness, YieldOverUniformSprungMassIsTheExactProbability) {
   for (const auto& [q, got] : {std::pair<double, double>{0.05, r.terms[0].p05}, {0.5, r.terms[0].p50}, {0.95, r.terms[0].p95}}) {
     // The 5th percentile of w is the 95th of the mass.
     const double tol = slope * 4 * 1000 * std::sqrt(q * (1 - q) / n);
-    char key[8];
+    char key[32];  // "%g" of a double: at most 13 characters
     std::snprintf(key, sizeof key, "%g", q);
     EXPECT_NEAR(got, ref["quantiles_exact"][key].get<double>(), tol) << "q = " << q;
   }
