@@ -72,15 +72,6 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   if (options.selective) {
     selection_.rows = options.outputs;  // kept between calls: no allocation per candidate
     if (comfort) selection_.rows.push_back(L.weighted_acceleration_row);
-    // Time airborne with a tyre that lifts off, time on a bump stop: from the elements' linear
-    // values, with the outputs they belong to.
-    auto selected = [&](int row) {
-      return std::find(selection_.rows.begin(), selection_.rows.end(), row) != selection_.rows.end();
-    };
-    const int contact = L.ElementIndex(plant::ElementKind::kTyreContact);
-    if (contact >= 0 && selected(roles.dynamic_tyre_force)) selection_.rows.push_back(L.elements[contact].row);
-    const int stop = L.ElementIndex(plant::ElementKind::kBumpStop);
-    if (stop >= 0 && selected(roles.suspension_deflection)) selection_.rows.push_back(L.elements[stop].row);
     selection_.control = options.control;
   }
   const sim::OutputSelection* sel = options.selective ? &selection_ : nullptr;
@@ -197,19 +188,10 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   }
   if (computed(roles.suspension_deflection)) {
     out->max_suspension_travel_m = out->outputs[roles.suspension_deflection].peak;
+    // Every engine that runs a loop with elements reports their time at a bound (the exact
+    // engine only while none is reached: 0; CVODE between its located switches).
     const int stop = L.ElementIndex(plant::ElementKind::kBumpStop);
-    const int vrow = stop >= 0 ? tr.RowIndex(L.elements[stop].row) : -1;
-    const auto& clipped = out->status.element_clipped_time_s;
-    if (stop >= 0 && clipped.size() == L.elements.size()) {
-      out->time_on_stop_s = clipped[stop];  // between the located switches
-    } else if (vrow >= 0) {
-      const sim::LoopElement& e = L.elements[stop];
-      const Eigen::VectorXd v = tr.Y.row(vrow).transpose();
-      double on = 0;
-      if (std::isfinite(e.hi)) on += NegativeTime(tr.t, (e.hi - v.array()).matrix());
-      if (std::isfinite(e.lo)) on += NegativeTime(tr.t, (v.array() - e.lo).matrix());
-      out->time_on_stop_s = on;
-    }
+    if (stop >= 0) out->time_on_stop_s = out->status.element_clipped_time_s.at(stop);
   }
   if (computed(roles.dynamic_tyre_force)) {
     out->max_dynamic_tyre_force_N = out->outputs[roles.dynamic_tyre_force].peak;
@@ -219,19 +201,10 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
       const int contact = L.ElementIndex(plant::ElementKind::kTyreContact);
       // A tyre that lifts off carries no less than zero (the sum Fs + g(v) rounds to 1e-10 N).
       out->min_tyre_load_N = contact >= 0 ? std::max(0.0, load.minCoeff()) : load.minCoeff();
-      // With lift-off the contact force stops at zero; the time airborne is the time the
-      // contact element's linear value (the force a tyre that could pull would carry) is below
-      // -static load.
-      const int vrow = contact >= 0 ? tr.RowIndex(L.elements[contact].row) : -1;
-      const auto& clipped = out->status.element_clipped_time_s;
-      if (contact >= 0 && clipped.size() == L.elements.size()) {
-        out->airborne_time_s = clipped[contact];  // between the located lift-off and touch-down
-      } else if (contact >= 0 && vrow >= 0) {
-        const Eigen::RowVectorXd free = tr.Y.row(vrow).array() - L.elements[contact].lo;
-        out->airborne_time_s = NegativeTime(tr.t, free.transpose());
-      } else if (contact < 0) {
-        out->airborne_time_s = NegativeTime(tr.t, load.matrix().transpose());
-      }
+      // With lift-off: the time between the located lift-off and touch-down; on the linear
+      // tyre: the time its load (linear between samples) is negative.
+      out->airborne_time_s = contact >= 0 ? out->status.element_clipped_time_s.at(contact)
+                                          : NegativeTime(tr.t, load.matrix().transpose());
     }
   }
 }

@@ -135,6 +135,18 @@ Eigen::VectorXd SelectEntries(const Eigen::VectorXd& v, const std::vector<int>& 
   return out;
 }
 
+// Whether the exact engine's linear run reached an actuator limit: the selective path leaves U
+// unclamped (the linear force), the full path has xi.
+bool ActuatorLimitReached(const LoopModel& model, const Trajectory& traj, bool selective) {
+  if (!model.saturates()) return false;
+  for (int i = 0; i < model.num_inputs(); ++i) {
+    const double peak = selective ? traj.U.row(i).cwiseAbs().maxCoeff()
+                                  : (model.Cu.row(i) * traj.xi + model.du(i) * traj.s.transpose()).cwiseAbs().maxCoeff();
+    if (peak > model.umax(i)) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection* selection) {
@@ -205,11 +217,7 @@ SimulationStatus Simulator::Simulate(const LoopModel& model, const road::Signal&
     SimulationStatus st = exact_.Simulate(model, input, options, traj, nullptr);
     if (!st.ok) return st;
     std::string reached;
-    Eigen::RowVectorXd ulin;
-    for (int i = 0; i < model.num_inputs() && model.saturates() && reached.empty(); ++i) {
-      ulin = model.Cu.row(i) * traj->xi + model.du(i) * traj->s.transpose();
-      if (ulin.cwiseAbs().maxCoeff() > model.umax(i)) reached = "the actuator limit";
-    }
+    if (ActuatorLimitReached(model, *traj, /*selective=*/false)) reached = "the actuator limit";
     for (const LoopElement& e : model.elements) {
       if (!reached.empty()) break;
       const Eigen::RowVectorXd v = traj->Y.row(e.row);  // Y holds v on an element's own row
@@ -232,18 +240,8 @@ SimulationStatus Simulator::Simulate(const LoopModel& model, const road::Signal&
       return cvode_.Simulate(model, input, options, traj, selection);
     SimulationStatus st = exact_.Simulate(model, input, options, traj, selection);
     if (!st.ok || model.discrete || !model.saturates()) return st;
-    // Exact engine on a loop with a limit: valid only when the limit is never reached. The
-    // selective path leaves U unclamped (the linear force); the full path has xi.
-    bool reached = false;
-    for (int i = 0; i < model.num_inputs() && !reached; ++i) {
-      if (selection) {
-        reached = traj->U.row(i).cwiseAbs().maxCoeff() > model.umax(i);
-      } else {
-        Eigen::RowVectorXd ulin = model.Cu.row(i) * traj->xi + model.du(i) * traj->s.transpose();
-        reached = ulin.cwiseAbs().maxCoeff() > model.umax(i);
-      }
-    }
-    if (!reached) return st;
+    // Exact engine on a loop with a limit: valid only when the limit is never reached.
+    if (!ActuatorLimitReached(model, *traj, selection != nullptr)) return st;
     if (options.engine == Engine::kExact) {
       st.ok = false;
       st.message = "the actuator limit is reached: the loop is nonlinear and needs engine cvode";

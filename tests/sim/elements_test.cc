@@ -21,15 +21,8 @@ using testing::ReadJson;
 // The problem of one reference case: the paper's quarter car with the case's elements, gain,
 // limit and road.
 Json CaseProblem(const Json& c) {
-  Json plant = {{"type", "quarter_car"},
-                {"params",
-                 {{"sprung_mass_kg", 700},
-                  {"unsprung_mass_kg", 90},
-                  {"suspension_stiffness_N_per_m", 62000},
-                  {"suspension_damping_Ns_per_m", 500},
-                  {"tyre_stiffness_N_per_m", 570000},
-                  {"tyre_damping_Ns_per_m", 22500}}},
-                {"tyre_lift_off", c.at("tyre_lift_off")}};
+  Json plant = testing::PaperQuarterCarPlant();  // the seed's parameters, b2 = 22.5 kN s/m
+  plant["tyre_lift_off"] = c.at("tyre_lift_off");
   if (!c.at("bump_stop").is_null()) plant["bump_stop"] = c.at("bump_stop");
   Json controller = Json::object();
   if (!c.at("max_force_N").is_null()) controller["max_force_N"] = {c.at("max_force_N")};
@@ -263,16 +256,10 @@ TEST(ForceElements, ASwitchSteppedOverIsRunAgainSoDynamicsAndOutputsAgree) {
   // which no sample of the (still free) element is beyond its bound, so the outputs, which clip
   // at the samples, carry no stop force the dynamics did not have.
   const double peak = 0.09357841918128301, bound = peak * (1 - 1e-5);
+  Json plant = testing::PaperQuarterCarPlant();
+  plant["params"]["tyre_damping_Ns_per_m"] = 1700;
   Json j = {{"name", "missed_switch"},
-            {"plant",
-             {{"type", "quarter_car"},
-              {"params",
-               {{"sprung_mass_kg", 700},
-                {"unsprung_mass_kg", 90},
-                {"suspension_stiffness_N_per_m", 62000},
-                {"suspension_damping_Ns_per_m", 500},
-                {"tyre_stiffness_N_per_m", 570000},
-                {"tyre_damping_Ns_per_m", 1700}}}}},
+            {"plant", plant},
             {"simulation", {{"horizon_s", 3}, {"output_step_s", 0.001}, {"rtol", 1e-3}, {"atol", 1e-6}}},
             {"scenarios", {{{"name", "bump"}, {"channel", "road"},
                             {"input", {{"type", "bump"}, {"amplitude", 0.07}, {"duration_s", 0.5}}}}}},
