@@ -32,6 +32,16 @@ inline Problem LoadProblem(const std::string& relative) {
   return io::LoadProblemFile(SourcePath(relative));
 }
 
+// The loader's message for a problem it refuses ("" when it accepts it).
+inline std::string LoadError(const nlohmann::json& j) {
+  try {
+    io::ParseProblem(j.dump(), ".");
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
 // x'' + 2 zeta wn x' + wn^2 x = wn^2 s: a plant whose "road" s is a force, output x (K = 0 makes
 // it the textbook second-order step response).
 inline plant::StateSpace SecondOrderPlant(double zeta, double wn) {

@@ -65,7 +65,8 @@ MicroKernels::MicroKernels(const Problem& problem, const MicroOptions& options)
   const int acc = problem.roles.body_acceleration;
   auto build = [&](const Eigen::MatrixXd& K, const sim::ControllerStructure& s, bool comfort) {
     sim::LoopModel L = sim::BuildLoop(P, s, K, scenario_->channel);
-    if (comfort && acc >= 0) sim::AppendOutputFilter(&L, acc, wk.A, wk.B, wk.C, "weighted_acceleration");
+    if (comfort && acc >= 0)
+      L.weighted_acceleration_row = sim::AppendOutputFilter(&L, acc, wk.A, wk.B, wk.C, "weighted_acceleration");
     return L;
   };
   loop_ = build(K_, problem.controller, true);

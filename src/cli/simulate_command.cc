@@ -18,7 +18,8 @@ void AddValidateCommand(CLI::App& app, std::vector<Command>& commands) {
     }
     std::cout << *path << ": valid. Plant " << ToString(pr.plant_type) << " (" << pr.plant.num_states() << " states, "
               << pr.plant.num_inputs() << " inputs, " << pr.plant.num_disturbances() << " disturbances, "
-              << pr.plant.num_outputs() << " outputs), " << pr.controller.num_integrators()
+              << pr.plant.num_outputs() << " outputs" << (pr.plant.seat ? ", a seat and driver (4 states)" : "")
+              << "), " << pr.controller.num_integrators()
               << " integrator(s), " << pr.scenarios.size() << " scenario(s), " << pr.designs.size()
               << " design(s).\n";
     return kExitOk;

@@ -54,6 +54,18 @@ std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_fina
 
 }  // namespace
 
+namespace {
+// Appends the Wk filter to the body acceleration and, with a seat, to the seat-pan acceleration.
+void AppendComfortRows(const Problem& problem, const metrics::LinearFilter& wk, bool body, bool at_seat,
+                       sim::LoopModel* L) {
+  const int acc = problem.roles.body_acceleration;
+  if (body) L->weighted_acceleration_row = sim::AppendOutputFilter(L, acc, wk.A, wk.B, wk.C, "weighted_acceleration");
+  if (at_seat && L->seat_acceleration_row >= 0)
+    L->seat_weighted_acceleration_row =
+        sim::AppendOutputFilter(L, L->seat_acceleration_row, wk.A, wk.B, wk.C, "seat_weighted_acceleration");
+}
+}  // namespace
+
 Evaluator::Evaluator(const Problem& problem) : problem_(problem), wk_(metrics::WkFilter()) {}
 
 void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
@@ -67,11 +79,15 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   out->cross_check_note.clear();
   sim::LoopModel L = sim::BuildLoop(P, problem_.controller, K, sc.channel);
   const bool comfort = options.comfort && roles.body_acceleration >= 0 && !P.is_discrete();
-  if (comfort)
-    sim::AppendOutputFilter(&L, roles.body_acceleration, wk_.A, wk_.B, wk_.C, "weighted_acceleration");
+  const bool seat = options.seat_comfort && L.seat_acceleration_row >= 0;
+  AppendComfortRows(problem_, wk_, comfort, seat, &L);
+  out->weighted_acceleration_row = L.weighted_acceleration_row;
+  out->seat_acceleration_row = L.seat_acceleration_row;
+  out->seat_weighted_acceleration_row = L.seat_weighted_acceleration_row;
   if (options.selective) {
     selection_.rows = options.outputs;  // kept between calls: no allocation per candidate
     if (comfort) selection_.rows.push_back(L.weighted_acceleration_row);
+    if (seat) selection_.rows.push_back(L.seat_weighted_acceleration_row);
     selection_.control = options.control;
   }
   const sim::OutputSelection* sel = options.selective ? &selection_ : nullptr;
@@ -129,6 +145,7 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   out->peak_control_N.resize(0);
   out->rms_control_N.resize(0);
   out->comfort.reset();
+  out->seat_comfort.reset();
   out->rms_body_acceleration.reset();
   out->max_suspension_travel_m.reset();
   out->max_dynamic_tyre_force_N.reset();
@@ -185,6 +202,11 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   if (aw_row >= 0 && tr.num_samples() >= 2) {
     const Eigen::VectorXd aw = tr.Y.row(aw_row).transpose();
     if (aw.allFinite()) out->comfort = metrics::WeightedComfort(aw, tr.t(1) - tr.t(0));
+  }
+  const int seat_row = L.seat_weighted_acceleration_row >= 0 ? tr.RowIndex(L.seat_weighted_acceleration_row) : -1;
+  if (seat_row >= 0 && tr.num_samples() >= 2) {
+    const Eigen::VectorXd aw = tr.Y.row(seat_row).transpose();
+    if (aw.allFinite()) out->seat_comfort = metrics::WeightedComfort(aw, tr.t(1) - tr.t(0));
   }
   if (computed(roles.suspension_deflection)) {
     out->max_suspension_travel_m = out->outputs[roles.suspension_deflection].peak;
@@ -269,6 +291,18 @@ StationaryComfort Evaluator::Stationary(const Eigen::MatrixXd& K, const Scenario
   st.output_rms = r.output_rms;
   st.weighted_rms = r.weighted_rms;
   st.relative_residual = r.relative_residual;
+  if (L.seat_acceleration_row >= 0) {
+    // The seat's row (no feed-through of the road or its derivative) with its own Wk filter: a
+    // second Lyapunov solve, on the loop and Wk.
+    const int sr = L.seat_acceleration_row;
+    Eigen::MatrixXd Cs(1, Ccl.cols());
+    Cs.row(0) = Ccl.row(sr);
+    const auto rs = metrics::StationaryRoadResponse(Acl, bcl, Eigen::VectorXd::Zero(Acl.rows()), Cs,
+                                                    dcl.segment(sr, 1), L.d1.segment(sr, 1),
+                                                    st.road_velocity_intensity, 0);
+    st.seat_weighted_rms = rs.weighted_rms;
+    st.relative_residual = std::max(st.relative_residual, rs.relative_residual);
+  }
   return st;
 }
 
@@ -309,6 +343,11 @@ std::vector<std::pair<std::string, double>> FlattenMetrics(const ScenarioResult&
     v.emplace_back("comfort_vdv", r.comfort->vdv);
     v.emplace_back("comfort_mtvv", r.comfort->mtvv);
     v.emplace_back("comfort_crest_factor", r.comfort->crest_factor);
+  }
+  if (r.seat_comfort) {
+    v.emplace_back("seat_comfort_aw", r.seat_comfort->aw_rms);
+    v.emplace_back("seat_comfort_vdv", r.seat_comfort->vdv);
+    v.emplace_back("seat_comfort_mtvv", r.seat_comfort->mtvv);
   }
   if (r.max_tyre_load_ratio) v.emplace_back("max_tyre_load_ratio", *r.max_tyre_load_ratio);
   if (r.min_tyre_load_N) v.emplace_back("min_tyre_load_N", *r.min_tyre_load_N);

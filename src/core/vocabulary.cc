@@ -169,6 +169,12 @@ const std::vector<VocabularyEntry<Metric>>& VocabularyTable<Metric>() {
        "per scenario: time the suspension deflection is beyond the bump stop's free travel (linear between samples; needs a bump_stop) [s]"},
       {Metric::kStationaryComfortAw, "stationary_comfort_aw",
        "per ISO 8608 scenario: a_w from the Lyapunov equation (no simulation) [m/s^2]"},
+      {Metric::kSeatComfortAw, "seat_comfort_aw",
+       "per scenario: ISO 2631-1 Wk-weighted rms acceleration a_w at the seat pan (needs plant.seat) [m/s^2]"},
+      {Metric::kSeatComfortVdv, "seat_comfort_vdv",
+       "per scenario: ISO 2631-1 vibration dose value at the seat pan (needs plant.seat) [m/s^1.75]"},
+      {Metric::kStationarySeatComfortAw, "stationary_seat_comfort_aw",
+       "per ISO 8608 scenario: a_w at the seat pan from the Lyapunov equation (no simulation; needs plant.seat) [m/s^2]"},
       {Metric::kSpectralAbscissa, "spectral_abscissa", "per design: largest real part of the closed-loop poles [1/s]"},
       {Metric::kMinDecayRate, "min_decay_rate", "per design: smallest decay rate -Re(s) of the closed-loop poles [1/s]"},
       {Metric::kMinDampingRatio, "min_damping_ratio", "per design: smallest damping ratio -Re(s)/|s| of the closed-loop poles"},
@@ -219,6 +225,18 @@ MetricTraits Traits(Metric m) {
     case Metric::kStationaryComfortAw:
       t.scope = MetricScope::kScenario;
       t.role = MetricRole::kBodyAcceleration;
+      t.needs_simulation = false;
+      t.needs_random_road = true;
+      break;
+    case Metric::kSeatComfortAw:
+    case Metric::kSeatComfortVdv:
+      t.scope = MetricScope::kScenario;
+      t.role = MetricRole::kSeat;
+      t.reads_seat_comfort = true;
+      break;
+    case Metric::kStationarySeatComfortAw:
+      t.scope = MetricScope::kScenario;
+      t.role = MetricRole::kSeat;
       t.needs_simulation = false;
       t.needs_random_road = true;
       break;

@@ -123,11 +123,34 @@ void ReadActuator(const JsonNode& ac, const plant::StateSpace& P, sim::Controlle
   if (c->actuator_time_constant_s.size() == 0) ac.Fail("needs time_constant_s or bandwidth_Hz");
 }
 
+// /plant/seat: a suspended seat with a one-mass driver on the quarter car's body (plant/seat.h).
+plant::SeatParams ReadSeat(const JsonNode& n) {
+  if (!n.is_object()) n.Fail("must be an object, got " + TypeName(n.json()));
+  n.ExpectObject({"mass_kg", "stiffness_N_per_m", "damping_Ns_per_m", "driver", "description", "source"});
+  n.String("description", std::string());
+  n.String("source", std::string());
+  plant::SeatParams s;
+  s.seat_mass_kg = n.Positive("mass_kg");
+  s.seat_stiffness_N_per_m = n.Positive("stiffness_N_per_m");
+  s.seat_damping_Ns_per_m = n.NonNegative("damping_Ns_per_m");
+  JsonNode d = n.At("driver");
+  if (!d.is_object()) d.Fail("must be an object, got " + TypeName(d.json()));
+  d.ExpectObject({"mass_kg", "natural_frequency_Hz", "damping_ratio", "description", "source"});
+  d.String("description", std::string());
+  d.String("source", std::string());
+  s.driver_mass_kg = d.Positive("mass_kg");
+  s.driver_natural_frequency_Hz = d.Positive("natural_frequency_Hz", 5.0);
+  s.driver_damping_ratio = d.NonNegative("damping_ratio", 0.475);
+  return s;
+}
+
 void ReadStateSpace(const JsonNode& pl, const LoaderLimits& limits, Problem* pr) {
   pl.ExpectObject({"type", "description", "A", "B", "E", "E1", "C", "D", "F", "F1", "state_names", "state_units",
                    "input_names", "disturbance_names", "output_names", "output_units",
-                   "sample_time_s", "roles"});
+                   "sample_time_s", "roles", "seat"});
   pl.String("description", std::string());
+  if (pl.Has("seat"))
+    pl.At("seat").Fail("a seat needs a quarter_car plant: its force acts on the body, which a state_space plant does not name");
   plant::StateSpace s;
   s.A = pl.At("A").Matrix();
   const auto n = s.A.rows();
@@ -661,6 +684,9 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
                        [](const plant::ClipElement& e) { return e.kind == plant::ElementKind::kBumpStop; }))
         n.At("metric").FailValue("needs a quarter_car plant with a bump_stop");
       break;
+    case MetricRole::kSeat:
+      if (!pr.plant.seat) n.At("metric").FailValue("needs a quarter_car plant with a seat (plant.seat)");
+      break;
   }
   return r;
 }
@@ -924,7 +950,7 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
     pr.plant_type = *parsed;
   }
   if (pr.plant_type == PlantType::kQuarterCar) {
-    pl.ExpectObject({"type", "description", "params", "tyre_lift_off", "bump_stop"});
+    pl.ExpectObject({"type", "description", "params", "tyre_lift_off", "bump_stop", "seat"});
     pl.String("description", std::string());
     pr.quarter_car = ReadQuarterCar(pl.At("params"));
     // Nonlinear elements of the quarter car (plant::QuarterCarParams): a tyre that lifts off and
@@ -940,6 +966,7 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
       pr.quarter_car->bump_stop_extension_m = bs->Has("extension_m") ? bs->Positive("extension_m") : INFINITY;
       pr.quarter_car->bump_stop_stiffness_N_per_m = bs->Positive("stiffness_N_per_m");
     }
+    if (auto seat = pl.Get("seat")) pr.quarter_car->seat = ReadSeat(*seat);
     pr.plant = plant::QuarterCarModel(*pr.quarter_car);
     pr.roles = plant::QuarterCarRoles(*pr.quarter_car, pr.plant);
   } else {
@@ -1112,10 +1139,10 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
           "optimises smooth surrogates of the nominal plant only: requirements over_variants \"" +
           std::string(ToString(pr.requirements.over_variants)) + "\" need an NLopt or GT_ algorithm");
     if (pr.designs[i].tune && pr.designs[i].tune->algorithm == "ipopt" &&
-        (!pr.plant.elements.empty() || pr.controller.has_actuator_dynamics()))
+        (!pr.plant.elements.empty() || pr.controller.has_actuator_dynamics() || pr.plant.seat))
       root.At("designs").Index(i).At("algorithm").FailValue(
-          "differentiates the loop of an ideal actuator and a linear plant: a plant with tyre_lift_off or a bump_stop, "
-          "or a controller with actuator dynamics, needs an NLopt or GT_ algorithm");
+          "differentiates the loop of an ideal actuator and a linear plant without a seat: a plant with tyre_lift_off, "
+          "a bump_stop or a seat, or a controller with actuator dynamics, needs an NLopt or GT_ algorithm");
   }
   return pr;
 }

@@ -60,13 +60,18 @@ std::string SummaryTable(const Problem& pr, const std::vector<DesignResult>& des
          << std::setw(11) << Cell(s.peak_control_N.size() ? std::optional<double>(s.peak_control_N.maxCoeff()) : std::nullopt)
          << std::setw(10) << Cell(s.comfort ? std::optional<double>(s.comfort->aw_rms) : std::nullopt)
          << std::setw(10) << Cell(s.max_tyre_load_ratio, 3);
+      if (s.seat_comfort) os << " seat a_w " << Cell(s.seat_comfort->aw_rms);
       if (s.cross_check_max_rel_diff)
         os << " [" << s.cross_check_engine << " agrees to " << std::setprecision(2) << *s.cross_check_max_rel_diff << "]";
       os << "\n";
     }
     for (const auto& st : d.stationary)
+    {
       os << "  stationary " << st.scenario << " (ISO 8608 class " << st.road_class << ", Lyapunov): a_w = "
-         << Cell(st.weighted_rms) << " m/s^2\n";
+         << Cell(st.weighted_rms) << " m/s^2";
+      if (pr.plant.seat) os << ", at the seat " << Cell(st.seat_weighted_rms) << " m/s^2";
+      os << "\n";
+    }
     os << std::right;
   }
   return os.str();

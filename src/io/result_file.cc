@@ -72,7 +72,22 @@ OJson OutputJson(const metrics::OutputMetrics& m, bool computed) {
   return o;
 }
 
-OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r) {
+OJson ComfortJson(const metrics::ComfortMetrics& c) {
+  return {{"aw_rms", Num(c.aw_rms)},
+          {"vdv", Num(c.vdv)},
+          {"mtvv", Num(c.mtvv)},
+          {"mtvv_time_s", Num(c.mtvv_time_s)},
+          {"peak_abs", Num(c.peak_abs)},
+          {"crest_factor", Num(c.crest_factor)},
+          {"mtvv_ratio", Num(c.mtvv_ratio)},
+          {"vdv_ratio", Num(c.vdv_ratio)},
+          {"additional_methods_needed", c.additional_methods_needed},
+          {"comfort_reaction", c.comfort_reaction_label},
+          {"duration_s", Num(c.duration_s)}};
+}
+
+// seat: the problem has a seat (plant.seat): its keys are written, null when not computed.
+OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r, bool seat) {
   OJson o;
   o["input"] = {{"type", ToString(sc.input_type)}, {"channel", sc.channel_name}, {"unit", sc.channel_unit},
                 {"amplitude", Num(sc.input_amplitude)}};
@@ -103,21 +118,10 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r) {
   o["rms_control_per_actuator_N"] = Vector(r.rms_control_N);
   o["rms_body_acceleration"] = Opt(r.rms_body_acceleration);
   o["comfort_aw"] = r.comfort ? Num(r.comfort->aw_rms) : OJson(nullptr);
-  if (r.comfort) {
-    const auto& c = *r.comfort;
-    o["comfort"] = {{"aw_rms", Num(c.aw_rms)},
-                    {"vdv", Num(c.vdv)},
-                    {"mtvv", Num(c.mtvv)},
-                    {"mtvv_time_s", Num(c.mtvv_time_s)},
-                    {"peak_abs", Num(c.peak_abs)},
-                    {"crest_factor", Num(c.crest_factor)},
-                    {"mtvv_ratio", Num(c.mtvv_ratio)},
-                    {"vdv_ratio", Num(c.vdv_ratio)},
-                    {"additional_methods_needed", c.additional_methods_needed},
-                    {"comfort_reaction", c.comfort_reaction_label},
-                    {"duration_s", Num(c.duration_s)}};
-  } else {
-    o["comfort"] = nullptr;
+  o["comfort"] = r.comfort ? ComfortJson(*r.comfort) : OJson(nullptr);
+  if (seat) {
+    o["seat_comfort_aw"] = r.seat_comfort ? Num(r.seat_comfort->aw_rms) : OJson(nullptr);
+    o["seat_comfort"] = r.seat_comfort ? ComfortJson(*r.seat_comfort) : OJson(nullptr);
   }
   o["max_suspension_travel_m"] = Opt(r.max_suspension_travel_m);
   o["max_dynamic_tyre_force_N"] = Opt(r.max_dynamic_tyre_force_N);
@@ -390,7 +394,7 @@ std::string ResultJson(const Problem& pr, const std::vector<DesignResult>& desig
     o["stable"] = d.poles.stable;
     OJson scen = OJson::object();
     for (size_t i = 0; i < d.scenarios.size() && i < pr.scenarios.size(); ++i)
-      scen[d.scenarios[i].name] = ScenarioJson(pr.scenarios[i], d.scenarios[i]);
+      scen[d.scenarios[i].name] = ScenarioJson(pr.scenarios[i], d.scenarios[i], pr.plant.seat.has_value());
     o["scenarios"] = scen;
     OJson st = OJson::object();
     for (const auto& s : d.stationary) {
@@ -404,6 +408,8 @@ std::string ResultJson(const Problem& pr, const std::vector<DesignResult>& desig
                         {"output_rms", rms},
                         {"relative_residual", Num(s.relative_residual)}};
     }
+    if (pr.plant.seat)
+      for (const auto& s : d.stationary) st[s.scenario]["seat_comfort_aw"] = Opt(s.seat_weighted_rms);
     o["stationary"] = st;
     ds.push_back(o);
   }
@@ -433,8 +439,9 @@ std::string ResultJson(const Problem& pr, const std::vector<DesignResult>& desig
 }
 
 std::string TrajectoryCsv(const Problem& pr, const ScenarioResult& r) {
-  // Columns: t, input, the plant outputs, the integral states, u, the Wk-weighted acceleration.
-  // (The plant states are outputs already.) Rows every csv_step_s (0: every sample).
+  // Columns: t, input, the plant outputs, the integral states, u, the Wk-weighted acceleration,
+  // with a seat the seat-pan acceleration and its Wk-weighted value. (The plant states are
+  // outputs already.) Rows every csv_step_s (0: every sample).
   const sim::Trajectory& tr = r.trajectory;
   std::ostringstream os;
   os << "t_s,input";
@@ -444,9 +451,16 @@ std::string TrajectoryCsv(const Problem& pr, const ScenarioResult& r) {
   for (int i = 0; i < q; ++i) os << "," << pr.plant.output_names[i];
   for (int i = n; i < nz; ++i) os << "," << coords[i];
   for (const auto& u : pr.plant.input_names) os << ",u_" << u;
-  const int rows = static_cast<int>(tr.Y.rows());
-  const bool weighted = rows > q + nz;
-  if (weighted) os << ",weighted_acceleration";
+  std::vector<int> extra;  // rows of Y after u
+  auto add = [&](int loop_row, const char* name) {
+    const int i = loop_row >= 0 ? tr.RowIndex(loop_row) : -1;
+    if (i < 0) return;
+    extra.push_back(i);
+    os << "," << name;
+  };
+  add(r.weighted_acceleration_row, "weighted_acceleration");
+  add(r.seat_acceleration_row, "seat_acceleration");
+  add(r.seat_weighted_acceleration_row, "seat_weighted_acceleration");
   os << "\n";
   double next = -1;
   const int K = tr.num_samples();
@@ -462,7 +476,7 @@ std::string TrajectoryCsv(const Problem& pr, const ScenarioResult& r) {
     for (int i = 0; i < q; ++i) os << "," << FormatNumber(y(i, k));
     for (int i = n; i < nz; ++i) os << "," << FormatNumber(y(q + i, k));
     for (int i = 0; i < tr.U.rows(); ++i) os << "," << FormatNumber(k < tr.U.cols() ? tr.U(i, k) : NAN);
-    if (weighted) os << "," << FormatNumber(y(rows - 1, k));
+    for (int i : extra) os << "," << FormatNumber(y(i, k));
     os << "\n";
   }
   return os.str();

@@ -32,7 +32,14 @@ void QuarterCarParams::Validate() const {
   Require(bump_stop_extension_m > 0, "bump_stop_extension_m", bump_stop_extension_m, "> 0");
   Require(bump_stop_stiffness_N_per_m == 0 || std::isfinite(bump_stop_compression_m) || std::isfinite(bump_stop_extension_m),
           "bump_stop_stiffness_N_per_m", bump_stop_stiffness_N_per_m, "0 unless a finite bump-stop travel is given");
+  if (seat) seat->Validate();
 }
+
+namespace {
+double CarriedMass(const QuarterCarParams& p) {
+  return p.sprung_mass_kg + p.unsprung_mass_kg + (p.seat ? p.seat->seat_mass_kg + p.seat->driver_mass_kg : 0.0);
+}
+}  // namespace
 
 StateSpace QuarterCarModel(const QuarterCarParams& p) {
   p.Validate();
@@ -101,7 +108,7 @@ StateSpace QuarterCarModel(const QuarterCarParams& p) {
     e.b = T * Eigen::Vector4d(0, 0, 0, 1 / M2);  // the tyre force acts on the wheel
     e.f = Eigen::VectorXd::Zero(q);
     e.f(e.output) = 1;
-    e.lo = -(M1 + M2) * p.gravity_m_per_s2;
+    e.lo = -CarriedMass(p) * p.gravity_m_per_s2;
     s.elements.push_back(e);
   }
   if (p.bump_stop_stiffness_N_per_m > 0) {
@@ -117,6 +124,15 @@ StateSpace QuarterCarModel(const QuarterCarParams& p) {
     e.hi = p.bump_stop_extension_m;
     s.elements.push_back(e);
   }
+  if (p.seat) {
+    SeatAttachment a;
+    a.params = *p.seat;
+    a.body_force = T * Eigen::Vector4d(0, 1 / M1, 0, 0);  // on the body only (xs'' and y'')
+    a.body_acceleration = s.OutputIndex("body_acceleration");
+    a.body_mass_kg = M1;
+    a.force_from_seat << p.seat->seat_stiffness_N_per_m, p.seat->seat_damping_Ns_per_m, 0, 0;
+    s.seat = a;
+  }
   s.Complete();
   return s;
 }
@@ -126,7 +142,7 @@ SuspensionRoles QuarterCarRoles(const QuarterCarParams& p, const StateSpace& mod
   r.body_acceleration = model.OutputIndex("body_acceleration");
   r.suspension_deflection = model.OutputIndex("suspension_deflection");
   r.dynamic_tyre_force = model.OutputIndex("dynamic_tyre_force");
-  r.static_tyre_load_N = (p.sprung_mass_kg + p.unsprung_mass_kg) * p.gravity_m_per_s2;
+  r.static_tyre_load_N = CarriedMass(p) * p.gravity_m_per_s2;
   return r;
 }
 

@@ -127,6 +127,61 @@ void AddActuatorDynamics(const plant::StateSpace& plant, const ControllerStructu
   }
 }
 
+// Appends the seat (plant::SeatAttachment) after every other state: w = [p, p', r, r'] relative
+// to the body, driven by the body acceleration a (the loop's row of it, elements included), and
+// its force F_seat = g w on the body, which also enters a itself and the integrators of a.
+// The last row of Y becomes the seat-pan acceleration.
+void AddSeat(const plant::StateSpace& plant, const std::vector<int>& integrated_rows, double h, LoopModel* L) {
+  const plant::SeatAttachment& at = *plant.seat;
+  const plant::SeatFilter f = plant::SeatModel(at.params);
+  const int acc = at.body_acceleration, n = plant.num_states();
+  if (L->discrete) throw std::invalid_argument("BuildLoop: a seat needs a continuous-time plant");
+  if (acc < 0 || acc >= L->num_plant_outputs || at.body_force.size() != n || !(at.body_mass_kg > 0))
+    throw std::invalid_argument("BuildLoop: the plant's seat attachment is inconsistent");
+  if (L->d1(acc) != 0)
+    throw std::invalid_argument("BuildLoop: a seat needs a body acceleration that does not follow the input's derivative");
+  const int N0 = L->num_states(), N = N0 + 4, m = L->num_inputs(), R0 = L->num_rows();
+  const Eigen::RowVector4d g = at.force_from_seat;
+  const Eigen::RowVector4d ga = g / at.body_mass_kg;  // F_seat's share of a
+  Eigen::MatrixXd A0 = Eigen::MatrixXd::Zero(N, N), Bu = Eigen::MatrixXd::Zero(N, m);
+  A0.topLeftCorner(N0, N0) = L->A0;
+  Bu.topRows(N0) = L->Bu;
+  A0.block(0, N0, n, 4) = at.body_force * g;
+  for (size_t a = 0; a < integrated_rows.size(); ++a)
+    if (integrated_rows[a] == acc) A0.block(n + a, N0, 1, 4) = h * ga;
+  // a = C0(acc) xi + ga w + Du(acc) u + d0(acc) s + Dw(acc) (g(v) - v);  w' = A_s w + B_s a.
+  A0.block(N0, 0, 4, N0) = f.B * L->C0.row(acc);
+  A0.bottomRightCorner(4, 4) = f.A + f.B * ga;
+  Bu.bottomRows(4) = f.B * L->Du.row(acc);
+  Eigen::VectorXd b0 = Eigen::VectorXd::Zero(N);
+  b0.head(N0) = L->b0;
+  b0.tail(4) = f.B * L->d0(acc);
+  if (L->has_elements()) {
+    Eigen::MatrixXd Bw = Eigen::MatrixXd::Zero(N, L->Bw.cols());
+    Bw.topRows(N0) = L->Bw;
+    Bw.bottomRows(4) = f.B * L->Dw.row(acc);
+    L->Bw = std::move(Bw);
+    for (LoopElement& e : L->elements) e.c.conservativeResizeLike(Eigen::RowVectorXd::Zero(N));
+  }
+  Eigen::MatrixXd C0 = Eigen::MatrixXd::Zero(R0 + 1, N);
+  C0.topLeftCorner(R0, N0) = L->C0;
+  C0.block(acc, N0, 1, 4) = ga;
+  C0.block(R0, N0, 1, 4) = f.C;
+  Eigen::MatrixXd Cu = Eigen::MatrixXd::Zero(m, N);
+  Cu.leftCols(N0) = L->Cu;
+  L->Du.conservativeResizeLike(Eigen::MatrixXd::Zero(R0 + 1, m));
+  L->d0.conservativeResizeLike(Eigen::VectorXd::Zero(R0 + 1));
+  L->d1.conservativeResizeLike(Eigen::VectorXd::Zero(R0 + 1));
+  if (L->has_elements()) L->Dw.conservativeResizeLike(Eigen::MatrixXd::Zero(R0 + 1, L->Dw.cols()));
+  L->A0 = std::move(A0);
+  L->Bu = std::move(Bu);
+  L->b0 = std::move(b0);
+  L->C0 = std::move(C0);
+  L->Cu = std::move(Cu);
+  L->seat_acceleration_row = R0;
+  L->row_names.push_back("seat_acceleration");
+}
+
 void CheckActuators(const plant::StateSpace& plant, const ControllerStructure& s) {
   const int m = plant.num_inputs();
   const auto& tau = s.actuator_time_constant_s;
@@ -265,6 +320,11 @@ LoopModel BuildLoop(const plant::StateSpace& plant, const ControllerStructure& s
     }
   }
   if (s.has_actuator_dynamics()) AddActuatorDynamics(plant, s, &L);
+  if (plant.seat) {
+    std::vector<int> integrated_rows;
+    for (int a = 0; a < ni; ++a) integrated_rows.push_back(s.integral_outputs[active[a]]);
+    AddSeat(plant, integrated_rows, h, &L);
+  }
   return L;
 }
 
@@ -274,8 +334,8 @@ int LoopModel::ElementIndex(plant::ElementKind kind) const {
   return -1;
 }
 
-void AppendOutputFilter(LoopModel* L, int row, const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                        const Eigen::MatrixXd& C, const std::string& name) {
+int AppendOutputFilter(LoopModel* L, int row, const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                       const Eigen::MatrixXd& C, const std::string& name) {
   if (L->discrete) throw std::invalid_argument("AppendOutputFilter: continuous-time loops only");
   if (row < 0 || row >= L->num_rows()) throw std::invalid_argument("AppendOutputFilter: row out of range");
   if (L->d1(row) != 0)
@@ -322,8 +382,8 @@ void AppendOutputFilter(LoopModel* L, int row, const Eigen::MatrixXd& A, const E
   L->Du = std::move(Du);
   L->d0 = std::move(d0);
   L->d1 = std::move(d1);
-  L->weighted_acceleration_row = R;
   L->row_names.push_back(name);
+  return R;
 }
 
 void AugmentedPlant(const plant::StateSpace& plant, const ControllerStructure& s, Eigen::MatrixXd* A,

@@ -258,6 +258,14 @@ TuneResult RunIpopt(Objective& objective, const TuneSpec& spec, const Eigen::Mat
   }
   if (!(spec.bound_factor > 1))
     return finish("failed: bound_factor = " + std::to_string(spec.bound_factor) + " must be > 1", false);
+  // The surrogates' derivatives are those of a loop [plant; integrators] (the problem loader
+  // refuses the rest; a problem built in code gets this status, not an abort).
+  const Problem& pb = objective.problem();
+  if (!pb.plant.elements.empty() || pb.controller.has_actuator_dynamics() || pb.plant.seat) {
+    result.value = objective.Evaluate(K0);
+    return finish("failed: Ipopt differentiates the loop of an ideal actuator and a linear plant without a seat; "
+                  "this plant has force elements, actuator dynamics or a seat (use an NLopt or GT_ algorithm)", false);
+  }
   if (resume && resume->x.size() != free_index.size())
     return finish("failed: the checkpoint has " + std::to_string(resume->x.size()) + " variables, the run " +
                       std::to_string(free_index.size()),

@@ -163,11 +163,12 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
   for (size_t i = 0; i < problem_.scenarios.size(); ++i)
     if (problem_.scenarios[i].name == ref.scenario) si = static_cast<int>(i);
   const Scenario& sc = problem_.scenarios[si];
-  if (ref.metric == Metric::kStationaryComfortAw) {
+  if (ref.metric == Metric::kStationaryComfortAw || ref.metric == Metric::kStationarySeatComfortAw) {
     if (!poles.stable) return NAN;
     try {
       const auto st = evaluator_.Stationary(K, sc);
-      return st.weighted_rms ? *st.weighted_rms : NAN;
+      const auto& aw = ref.metric == Metric::kStationaryComfortAw ? st.weighted_rms : st.seat_weighted_rms;
+      return aw ? *aw : NAN;
     } catch (const std::exception&) {
       return NAN;
     }
@@ -198,6 +199,8 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
     case Metric::kComfortAw: return r.comfort ? r.comfort->aw_rms : NAN;
     case Metric::kComfortVdv: return r.comfort ? r.comfort->vdv : NAN;
     case Metric::kComfortMtvv: return r.comfort ? r.comfort->mtvv : NAN;
+    case Metric::kSeatComfortAw: return r.seat_comfort ? r.seat_comfort->aw_rms : NAN;
+    case Metric::kSeatComfortVdv: return r.seat_comfort ? r.seat_comfort->vdv : NAN;
     case Metric::kMaxSuspensionTravel: return r.max_suspension_travel_m.value_or(NAN);
     case Metric::kMaxTyreLoadRatio: return r.max_tyre_load_ratio.value_or(NAN);
     case Metric::kMinTyreLoad: return r.min_tyre_load_N.value_or(NAN);
@@ -213,6 +216,7 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
   o.cross_check = false;
   o.stationary = false;
   o.comfort = false;
+  o.seat_comfort = false;
   // Only what the requirements read from this scenario is simulated (the selective path): the
   // outputs they name, the actuator force, the Wk-weighted acceleration for comfort.
   o.selective = true;
@@ -231,12 +235,14 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
     if (t.reads_rms) o.rms = true;
     if (t.reads_control) o.control = true;
     if (t.reads_comfort) o.comfort = true;
+    if (t.reads_seat_comfort) o.seat_comfort = true;
     if (!r.output.empty()) {
       if (!need_output(problem_.plant.OutputIndex(r.output))) o.selective = false;
       return;
     }
     switch (t.role) {
-      case MetricRole::kNone: break;
+      case MetricRole::kNone:
+      case MetricRole::kSeat: break;  // its Wk-weighted row is selected by seat_comfort
       case MetricRole::kBodyAcceleration:
         if (!t.reads_comfort && !need_output(roles.body_acceleration)) o.selective = false;
         break;

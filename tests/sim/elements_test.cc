@@ -17,6 +17,7 @@ namespace {
 
 using Json = nlohmann::json;
 using testing::ReadJson;
+using testing::LoadError;
 
 // The problem of one reference case: the paper's quarter car with the case's elements, gain,
 // limit and road.
@@ -57,15 +58,6 @@ double MaxAbs(const Json& v) {
   return m;
 }
 
-// The loader's message for a problem it refuses ("" when it accepts it).
-std::string LoadError(const Json& j) {
-  try {
-    io::ParseProblem(j.dump(), ".");
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
 
 TEST(ForceElements, CvodeMatchesTheScipyHybridReference) {
   const Json ref = ReadJson("tests/data/elements_reference.json");

@@ -124,6 +124,18 @@ TEST(Ipopt, MinMaxObjectiveIsAFailedStatusNotACrash) {
   EXPECT_THAT(r.status, ::testing::HasSubstr("min-max"));
 }
 
+TEST(Ipopt, ALoopBeyondItsSurrogatesIsAFailedStatusNotAnAbort) {
+  // The loader refuses Ipopt with actuator dynamics; a problem built in code reaches RunIpopt,
+  // whose surrogates differentiate a loop [plant; integrators] only.
+  Problem p = io::ParseProblem(TrackingProblem().dump(), ".");
+  p.controller.actuator_time_constant_s = Eigen::VectorXd::Constant(p.plant.num_inputs(), 0.01);
+  const auto r = RunTuned(p);
+  EXPECT_FALSE(r.ok);
+  EXPECT_THAT(r.status, ::testing::HasSubstr("actuator dynamics or a seat"));
+  EXPECT_TRUE(std::isfinite(r.value.objective));  // the start, evaluated on the real loop
+  EXPECT_EQ(r.K, p.FindDesign("start")->K);  // returned unchanged
+}
+
 TEST(Ipopt, PaperProblemFromLqrEndsFeasibleAfterReEvaluation) {
   const Problem p = io::LoadProblemFile(std::string(GAINTUNE_SOURCE_DIR) + "/problems/kubota-m110x.json");
   Objective obj(p);

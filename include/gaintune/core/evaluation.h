@@ -31,6 +31,8 @@ struct ScenarioResult {
   Eigen::VectorXd peak_control_N, rms_control_N;   // per actuator (empty: not computed)
   std::optional<double> rms_body_acceleration;     // m/s^2
   std::optional<metrics::ComfortMetrics> comfort;  // ISO 2631-1 Wk-weighted
+  // At the seat pan (a plant with a seat, plant::StateSpace::seat), Wk-weighted.
+  std::optional<metrics::ComfortMetrics> seat_comfort;
   std::optional<double> max_suspension_travel_m;
   std::optional<double> max_dynamic_tyre_force_N;
   std::optional<double> max_tyre_load_ratio;       // max |F_dyn| / static load
@@ -49,6 +51,9 @@ struct ScenarioResult {
   // SimulationOptions::max_total_steps / max_wall_time_s), "failed: ..." for another failure.
   std::string cross_check_note;
   sim::Trajectory trajectory;                      // kept when asked
+  // Rows of the loop (sim::LoopModel) holding the Wk-weighted body acceleration, the seat-pan
+  // acceleration and its Wk-weighted row (-1: not appended); Trajectory::RowIndex finds them in Y.
+  int weighted_acceleration_row = -1, seat_acceleration_row = -1, seat_weighted_acceleration_row = -1;
 };
 
 struct StationaryComfort {
@@ -59,6 +64,7 @@ struct StationaryComfort {
   std::vector<std::string> output_names;
   Eigen::VectorXd output_rms;           // NaN for outputs that follow the road
   std::optional<double> weighted_rms;   // a_w
+  std::optional<double> seat_weighted_rms;  // a_w at the seat pan (a plant with a seat)
   double relative_residual = 0;
 };
 
@@ -106,6 +112,7 @@ struct EvaluationOptions {
   bool keep_trajectories = false;
   bool cross_check = false;  // also run the other engine on linear loops
   bool comfort = true;       // append the Wk filter to body acceleration
+  bool seat_comfort = true;  // with a seat: append the Wk filter to the seat-pan acceleration
   bool stationary = true;    // Lyapunov comfort for ISO 8608 scenarios
   // The fast path of tuning objectives: only the plant outputs listed get metrics (the others
   // are flagged in output_computed), actuator metrics only with `control`, and only those rows

@@ -91,6 +91,9 @@ enum class Metric {
   kAirborneTime,              // airborne_time_s: time the tyre load (of a tyre that could pull) is negative [s]
   kTimeOnStop,                // time_on_stop_s: time the suspension is beyond its bump stops' free travel [s]
   kStationaryComfortAw,       // Lyapunov a_w on an ISO 8608 road (no simulation)
+  kSeatComfortAw,             // seat_comfort_aw: a_w at the seat pan (plant.seat) [m/s^2]
+  kSeatComfortVdv,            // seat_comfort_vdv [m/s^1.75]
+  kStationarySeatComfortAw,   // stationary_seat_comfort_aw: Lyapunov a_w at the seat pan
   // per design
   kSpectralAbscissa,
   // per design, the pole region of MATLAB's TuningGoal.Poles (discrete poles via s = ln(z) / Ts)
@@ -101,7 +104,7 @@ enum class Metric {
 
 enum class MetricScope { kOutput, kScenario, kDesign };
 // The plant role a metric reads (plant::SuspensionRoles), if any.
-enum class MetricRole { kNone, kBodyAcceleration, kSuspensionDeflection, kDynamicTyreForce, kBumpStop };
+enum class MetricRole { kNone, kBodyAcceleration, kSuspensionDeflection, kDynamicTyreForce, kBumpStop, kSeat };
 
 struct MetricTraits {
   MetricScope scope = MetricScope::kOutput;
@@ -111,6 +114,7 @@ struct MetricTraits {
   bool reads_rms = false;         // the evaluation must compute rms values
   bool reads_control = false;     // the actuator force
   bool reads_comfort = false;     // the Wk-weighted body acceleration
+  bool reads_seat_comfort = false;  // the Wk-weighted seat-pan acceleration
 };
 MetricTraits Traits(Metric m);
 

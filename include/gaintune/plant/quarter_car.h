@@ -30,6 +30,9 @@ struct QuarterCarParams {
   double bump_stop_compression_m = INFINITY;   // > 0 (inf: no stop on that side)
   double bump_stop_extension_m = INFINITY;     // > 0
   double bump_stop_stiffness_N_per_m = 0;      // >= 0; 0: no bump stop
+  // A suspended seat with its driver on the body (plant/seat.h), on top of M1: the static tyre
+  // load is then (M1 + M2 + m_s + m_d) g, and StateSpace::seat says how the loop couples it.
+  std::optional<SeatParams> seat;
 
   // Throws std::invalid_argument "QuarterCarParams::sprung_mass_kg = -700 must be > 0".
   void Validate() const;

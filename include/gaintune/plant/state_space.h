@@ -13,6 +13,8 @@
 
 #include <Eigen/Dense>
 
+#include "gaintune/plant/seat.h"
+
 namespace gaintune::plant {
 
 // A piecewise-linear force element of a plant (tyre lift-off, a bump stop): the linear model
@@ -52,6 +54,7 @@ struct StateSpace {
   std::vector<std::string> output_units;       // q
   std::optional<double> sample_time_s;         // present: discrete time
   std::vector<ClipElement> elements;           // empty: the plant is linear (continuous only)
+  std::optional<SeatAttachment> seat;          // a seat and driver on the body (continuous only)
 
   int num_states() const { return static_cast<int>(A.rows()); }
   int num_inputs() const { return static_cast<int>(B.cols()); }

@@ -77,6 +77,8 @@ struct LoopModel {
   int num_plant_outputs = 0;      // rows of Y that are plant outputs
   int num_coordinates = 0;        // rows of Y after them that are the gain coordinates z
   int weighted_acceleration_row = -1;  // row of Y holding the Wk-weighted acceleration, or -1
+  int seat_acceleration_row = -1;           // row of Y holding the seat-pan acceleration (BuildLoop), or -1
+  int seat_weighted_acceleration_row = -1;  // its Wk-weighted row, or -1
   std::vector<std::string> row_names;  // names of the rows of Y
 
   int num_states() const { return static_cast<int>(A0.rows()); }
@@ -94,16 +96,19 @@ struct LoopModel {
 
 // Builds the loop for one channel. Integral states whose gain column is zero are left out: they
 // would not change anything but add a pole at 0 (the passive design K = 0 is the plant). The
-// state is [plant; active integrators; actuator forces of the lagged actuators]; a rate limit is
-// a LoopElement of kind kActuatorRate named "actuator_rate:<input>" (v = (sat(u) - F) / tau).
+// state is [plant; active integrators; actuator forces of the lagged actuators; seat]; a rate
+// limit is a LoopElement of kind kActuatorRate named "actuator_rate:<input>" (v = (sat(u) - F) /
+// tau). A plant with a seat (plant::StateSpace::seat) gets its 4 states, coupled both ways, and
+// the row "seat_acceleration" last (seat_acceleration_row); K does not act on the seat.
 // Throws std::invalid_argument when K has the wrong size or is not finite.
 LoopModel BuildLoop(const plant::StateSpace& plant, const ControllerStructure& structure,
                     const Eigen::MatrixXd& K, const InputChannel& channel);
 
 // Appends a SISO filter (A, B, C, no feed-through) driven by row `row` of Y as a new last row
-// named `name` (used for the ISO 2631 Wk weighting of body acceleration).
-void AppendOutputFilter(LoopModel* loop, int row, const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
-                        const Eigen::MatrixXd& C, const std::string& name);
+// named `name` and returns its index (the ISO 2631 Wk weighting of body acceleration, the seat
+// driven by the body's acceleration). Filters can be chained: `row` may be an earlier filter's.
+int AppendOutputFilter(LoopModel* loop, int row, const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
+                       const Eigen::MatrixXd& C, const std::string& name);
 
 // Asymptotic stability with a margin, one rule for every caller (the problem loader's
 // stabilisability test uses the same 1e-12): a continuous pole s is stable when
