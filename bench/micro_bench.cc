@@ -3,7 +3,7 @@
 // paper (K = [250 500 300 200 150]). The kernels are gaintune::bench::MicroKernels, the same
 // calls `gaintune bench` times for bench.json "micro".
 //
-//   gaintune_micro_bench [--problem FILE] [Google Benchmark flags, e.g.
+//   gaintune_micro_bench [--problem FILE] [--scenario NAME] [--design NAME] [Google Benchmark flags, e.g.
 //                        --benchmark_repetitions=9 --benchmark_report_aggregates_only=true
 //                        --benchmark_format=json]
 #include <cstring>
@@ -26,10 +26,19 @@ std::unique_ptr<gaintune::bench::MicroKernels> g_kernels;
 
 int main(int argc, char** argv) {
   std::string problem_path = std::string(GAINTUNE_SOURCE_DIR) + "/problems/kubota-m110x.json";
+  gaintune::bench::MicroOptions options;
   std::vector<char*> rest;
   for (int i = 0; i < argc; ++i) {
     if (std::strcmp(argv[i], "--problem") == 0 && i + 1 < argc) {
       problem_path = argv[++i];
+      continue;
+    }
+    if (std::strcmp(argv[i], "--scenario") == 0 && i + 1 < argc) {
+      options.scenario = argv[++i];
+      continue;
+    }
+    if (std::strcmp(argv[i], "--design") == 0 && i + 1 < argc) {
+      options.design = argv[++i];
       continue;
     }
     rest.push_back(argv[i]);
@@ -37,7 +46,7 @@ int main(int argc, char** argv) {
   int rest_argc = static_cast<int>(rest.size());
   try {
     g_problem = std::make_unique<gaintune::Problem>(gaintune::io::LoadProblemFile(problem_path));
-    g_kernels = std::make_unique<gaintune::bench::MicroKernels>(*g_problem);
+    g_kernels = std::make_unique<gaintune::bench::MicroKernels>(*g_problem, options);
   } catch (const std::exception& e) {
     std::cerr << "gaintune_micro_bench: " << e.what() << "\n";
     return 2;

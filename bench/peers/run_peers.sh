@@ -60,6 +60,13 @@ echo "running scipy_peer.py..." >&2
 $pin /usr/bin/python3 "$here/scipy_peer.py" "$reps" >"$out/scipy.json"
 echo "running octave_peer.m..." >&2
 $pin octave --no-gui --quiet "$here/octave_peer.m" "$reps" 2>/dev/null | grep '^{' >"$out/octave.json"
+echo "running the nonlinear 10 s scenario (gaintune CVODE, scipy_hybrid_peer.py)..." >&2
+$pin "$build/gaintune_micro_bench" --problem "$here/nonlinear_bump.json" --scenario bump --design skyhook \
+  --benchmark_filter='simulate_cvode_plant_all_rows' --benchmark_repetitions="$reps" \
+  --benchmark_report_aggregates_only=true --benchmark_format=json >"$out/gaintune_nonlinear.json"
+"$build/gaintune" simulate "$here/nonlinear_bump.json" --out "$tmp/nonlinear" >/dev/null
+cp "$tmp/nonlinear/simulation.json" "$out/gaintune_nonlinear_simulation.json"
+$pin /usr/bin/python3 "$here/scipy_hybrid_peer.py" "$reps" >"$out/scipy_hybrid.json"
 fi
 
 /usr/bin/python3 - "$out" "$cpu" <<'PY'
@@ -157,6 +164,26 @@ for name in ("nelder_mead_standard", "crs2"):
              "met" if better and same_run >= 10 and vs_ref >= 10 else
              ("met in this run, not against REFERENCE.md's time" if better and same_run >= 10 else
               ("faster but J worse" if same_run >= 10 else "MISSED"))))
+_, nl = medians(os.path.join(out, "gaintune_nonlinear.json"))
+nls = json.load(open(os.path.join(out, "gaintune_nonlinear.json")))
+steps = [b["steps"] for b in nls["benchmarks"] if b.get("aggregate_name") == "median"][0]
+gsc = json.load(open(os.path.join(out, "gaintune_nonlinear_simulation.json")))["designs"][0]["scenarios"]["bump"]
+h = json.load(open(os.path.join(out, "scipy_hybrid.json")))
+gt = nl["simulate_cvode_plant_all_rows"]
+print("\nNonlinear 10 s scenario (issue 14; bench/peers/nonlinear_bump.json: tyre lift-off, bump stops and a saturating "
+      "actuator; rtol %g, atol %g absolute on every state; every state on the 1 ms grid):\n" % (h["rtol"], h["atol"]))
+print("| engine | median | steps / RHS evaluations | restarts | airborne | on the stops | time / gaintune |")
+print("|---|---:|---:|---:|---:|---:|---:|")
+print("| gaintune CVODE (BDF, analytic Jacobian per mode, root finding) | %s | %d steps | %d switches | %.6f s | %.6f s | 1.0x |"
+      % (fmt(gt), steps, gsc["element_switches"] + gsc["saturation_switches"], gsc["airborne_time_s"], gsc["time_on_stop_s"]))
+for name, m in h["methods"].items():
+    print("| SciPy solve_ivp %s, events, constant Jacobian per mode | %s | %d RHS | %d segments | %.6f s | %.6f s | %s |"
+          % (name, fmt(m["median_s"]), m["nfev"], m["segments"], m["airborne_time_s"], m["time_on_stop_s"],
+             ratio(m["median_s"], gt)))
+fastest = h["methods"][h["fastest"]]["median_s"]
+print("\nTargets (issue 14): CVODE on the nonlinear 10 s scenario >= 50x faster than SciPy solve_ivp (its fastest method, %s): "
+      "%s (%s); at most 1 ms: %s (%s)." % (h["fastest"], "met" if fastest / gt >= 50 else "MISSED", ratio(fastest, gt),
+                                            "met" if gt <= 1e-3 else "MISSED by %.1fx" % (gt / 1e-3), fmt(gt)))
 print("\nCPU-time medians of gaintune (the wall-time ones above include waiting when the machine is busy): "
       + ", ".join("%s %s" % (k, fmt(v)) for k, v in cpu_med.items()) + ".")
 PY

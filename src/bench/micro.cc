@@ -140,6 +140,7 @@ void MicroKernels::SimulateExactAllRows() { Run(false, loop_, nullptr); }
 void MicroKernels::SimulateCvode() { Run(true, loop_plant_, &deflection_); }
 void MicroKernels::SimulateCvodeAllRows() { Run(true, loop_, nullptr); }
 void MicroKernels::SimulateCvodeSaturated() { Run(true, loop_saturated_, nullptr); }
+void MicroKernels::SimulateCvodePlantAllRows() { Run(true, loop_plant_, nullptr); }
 void MicroKernels::SimulateExactNewGain() { Run(false, loop_alt_[calls_++ & 1], &deflection_); }
 void MicroKernels::EvaluateCandidate() {
   if (!objective_) return EvaluateScenarioAllMetrics();
@@ -192,6 +193,9 @@ std::vector<MicroKernels::Kernel> MicroKernels::Kernels() {
       {"simulate_cvode_all_rows", "CVODE, Wk appended, every row", [this] { SimulateCvodeAllRows(); }},
       {"simulate_cvode_saturated", "CVODE, Wk appended, |u| <= limit, root-located switches",
        [this] { SimulateCvodeSaturated(); }},
+      {"simulate_cvode_plant_all_rows",
+       "CVODE, plant loop (its force elements and actuator limit, no Wk), every state and row on the output grid",
+       [this] { SimulateCvodePlantAllRows(); }},
       {"evaluate_scenario_all_metrics", "Evaluator::EvaluateScenario on " + sc + " (loop, Wk, sim, all metrics), new K each call",
        [this] { EvaluateScenarioAllMetrics(); }},
       {"evaluate_all_scenarios", "Evaluator::Evaluate over every scenario of the problem",

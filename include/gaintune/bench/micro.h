@@ -67,6 +67,7 @@ class MicroKernels {
   void SimulateCvodeAllRows();
   // As SimulateCvodeAllRows with |u| <= saturated_max_force_N (root finding, engine auto).
   void SimulateCvodeSaturated();
+  void SimulateCvodePlantAllRows();  // CVODE on the plant loop with its elements, every row
   // SimulateExact on a new gain every call (K alternates by 1 ppm): the expm and the stacked
   // rows are recomputed, as in a tuning loop.
   void SimulateExactNewGain();
