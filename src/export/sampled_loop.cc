@@ -121,11 +121,20 @@ SampledTrajectory SimulateSampled(const Problem& problem, const DiscreteControll
       throw std::invalid_argument("SimulateSampled: actuator channel out of range");
     inj(scenario.channel.index) = 1;
   }
-  // xi = x - e1 w:  xi' = A xi + B (u + inj w) + (e + A e1) w.
-  const Eigen::VectorXd G = e + P.A * e1 + P.B * inj;
+  // The plant as the continuous loop sees it with the controller's force held: BuildLoop with
+  // K = 0 appends the actuator lags and the seat to the plant's states (its force elements are
+  // not simulated here). State xi = [x - e1 w; lag forces; seat]:
+  //   xi' = A0 xi + Bu (u + inj w) + b0 w,  y = C0 xi + Du (u + inj w) + d0 w + d1 w'.
+  // Without lags and a seat, A0 = A, Bu = B and b0 = e + A e1: the plant itself, bit for bit.
+  const sim::LoopModel L = sim::BuildLoop(P, problem.controller, Eigen::MatrixXd::Zero(m, P.num_states() +
+                                          problem.controller.num_integrators()), scenario.channel);
+  const int N_loop = L.num_states(), extra = N_loop - n;
+  const Eigen::VectorXd G = L.b0 + L.Bu * inj;
+  const Eigen::MatrixXd C_extra = L.C0.block(0, n, q, extra);
+  const Eigen::MatrixXd D_loop = L.Du.topRows(q);
   const int substeps = std::max(1, static_cast<int>(std::ceil(Ts / options.max_substep_s - 1e-9)));
   const double h = Ts / substeps;
-  const FohStep uniform = MakeFohStep(P.A, P.B, G, h);
+  const FohStep uniform = MakeFohStep(L.A0, L.Bu, G, h);
   std::map<long long, FohStep> split_cache;  // sub-steps cut at a breakpoint, by length in ns*1e3
   const auto& pieces = scenario.input.pieces();
   const long N = static_cast<long>(std::floor(horizon / Ts + 1e-9)) + 1;
@@ -145,20 +154,22 @@ SampledTrajectory SimulateSampled(const Problem& problem, const DiscreteControll
   tr.U_fine.resize(m, Nf);
 
   ControllerState s = InitialState(c);
-  Eigen::VectorXd xi = Eigen::VectorXd::Zero(n);  // at rest before t = 0
+  Eigen::VectorXd xi = Eigen::VectorXd::Zero(N_loop);  // at rest before t = 0
   Eigen::VectorXd u(m), v(m);
   auto record_fine = [&](long idx, double t, const Eigen::VectorXd& xi_t, double w, double dw,
                          const Eigen::VectorXd& u_t) {
-    const Eigen::VectorXd x = xi_t + e1 * w;
+    const Eigen::VectorXd x = xi_t.head(n) + e1 * w;
     const Eigen::VectorXd ut = u_t + inj * w;
     tr.t_fine(idx) = t;
-    tr.Y_fine.col(idx) = P.C * x + P.D * ut + f * w + f1 * dw;
+    Eigen::VectorXd y = P.C * x;
+    if (extra > 0) y += C_extra * xi_t.tail(extra);
+    tr.Y_fine.col(idx) = y + D_loop * ut + f * w + f1 * dw;
     tr.U_fine.col(idx) = u_t;
   };
   for (long k = 0; k < N; ++k) {
     const double tk = k * Ts;
     const double wk = scenario.input.Value(tk);
-    const Eigen::VectorXd x = xi + e1 * wk;
+    const Eigen::VectorXd x = xi.head(n) + e1 * wk;
     const Eigen::VectorXd meas = c.Cm * x;
     tr.xpred.col(k) = s.xpred;
     tr.q.col(k) = s.q;
@@ -186,7 +197,7 @@ SampledTrajectory SimulateSampled(const Problem& problem, const DiscreteControll
         if (cuts.size() > 2) {
           const long long key = std::llround((t1 - t0) * 1e12);
           auto it = split_cache.find(key);
-          if (it == split_cache.end()) it = split_cache.emplace(key, MakeFohStep(P.A, P.B, G, t1 - t0)).first;
+          if (it == split_cache.end()) it = split_cache.emplace(key, MakeFohStep(L.A0, L.Bu, G, t1 - t0)).first;
           st = &it->second;
         }
         xi = st->Phi * xi + st->Gu * u + st->G0 * w0 + st->G1 * (w1 - w0);

@@ -264,6 +264,35 @@ TEST(Export, SampledCheckAtOneMillisecondMatchesContinuous) {
   }
 }
 
+// The sampled loop has the plant the continuous loop has: the actuator's lag (the firmware's
+// command held, the force lagging) and a seat on the body. The lag changes the response by far
+// more than the check's 1 %, so a sampled loop on the bare plant would fail it.
+TEST(Export, SampledLoopHasTheActuatorLagAndTheSeat) {
+  nlohmann::json j = testing::ReadJson(kProblem);
+  const Problem bare = io::ParseProblem(j.dump(), ".");
+  j["controller"]["actuator"] = {{"time_constant_s", 1.0 / 30}};  // the realistic spool lag
+  j["plant"]["seat"] = testing::ReadJson("tests/data/seat_problems.json").at("bump").at("plant").at("seat");
+  const Problem pr = io::ParseProblem(j.dump(), ".");
+  const Eigen::MatrixXd K = PaperLqrK(bare);
+  const Exported e = Export(pr, "lqr", K, 1e-3, ObserverKind::kNone, FixedPointFormat::kNone);
+  EXPECT_TRUE(e.check.ok()) << ::testing::PrintToString(e.check.warnings);
+  const Exported b = Export(bare, "lqr", K, 1e-3, ObserverKind::kNone, FixedPointFormat::kNone);
+  int compared = 0;
+  for (size_t i = 0; i < e.check.metrics.size(); ++i) {
+    const auto& m = e.check.metrics[i];
+    std::printf("[ lag + seat ] %s: continuous %.6g sampled %.6g (without them %.6g)\n", m.name.c_str(),
+                m.continuous, m.sampled, b.check.metrics[i].continuous);
+    if (!std::isfinite(m.continuous) || std::abs(m.continuous) < 0.01) continue;  // a 1e-8 % rebound: noise
+    EXPECT_LT(std::abs(m.sampled - m.continuous) / std::abs(m.continuous), 0.01) << m.name;
+    if (std::abs(m.continuous - b.check.metrics[i].continuous) > 0.05 * std::abs(m.continuous)) ++compared;
+  }
+  EXPECT_GE(compared, 1);  // the lag and the seat matter
+  // The plant's control_force output is the lagged force, not the held command.
+  const int fo = pr.plant.OutputIndex("control_force");
+  const int k = 5;  // 5 ms in: the force is still rising towards the command
+  EXPECT_GT(std::abs(e.tr.Y_fine(fo, k * 10) - e.tr.U_fine(0, k * 10)), 1e-3 * std::abs(e.tr.U_fine(0, k * 10)));
+}
+
 TEST(Export, FiftyMillisecondsWarnsForTheTyreMode) {
   const Problem pr = testing::LoadProblem(kProblem);
   const Exported e = Export(pr, "paper", PaperK(), 50e-3, ObserverKind::kNone, FixedPointFormat::kNone);

@@ -6,6 +6,10 @@
 // (first-order hold; sub-steps are split at the road's breakpoints, so steps and ramps are exact
 // and only curved pieces such as a half-sine bump carry an O(h^2) error). Internal coordinates
 // xi = x - E1 w make the tyre-damper impulse of a road step the exact state jump of x.
+// The plant is the one the continuous loop has: with the controller's actuator lags (the command
+// held, the force lagging) and a seat, as sim::BuildLoop appends them; its force elements (tyre
+// lift-off, bump stops, the actuator's rate limit) are not simulated here: a design that reaches
+// them is compared with a continuous loop that has them.
 // Sample k at t_k = k Ts reads x(t_k) as the right limit: a road step at t = 0 is already seen.
 // The sensors read meas[k] = x(t_k) (full state) or Cm x(t_k) (observer) without noise.
 #pragma once
