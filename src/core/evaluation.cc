@@ -153,6 +153,8 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   out->min_tyre_load_N.reset();
   out->airborne_time_s.reset();
   out->time_on_stop_s.reset();
+  out->peak_force_rate_N_per_s.reset();
+  out->time_at_rate_limit_s.reset();
   out->actuator_limit_reached = out->status.saturation_switches > 0;
   if (!out->status.ok || tr.num_samples() == 0) {
     // No metrics from a run that did not finish (the samples before the failure are not the
@@ -207,6 +209,16 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   if (seat_row >= 0 && tr.num_samples() >= 2) {
     const Eigen::VectorXd aw = tr.Y.row(seat_row).transpose();
     if (aw.allFinite()) out->seat_comfort = metrics::WeightedComfort(aw, tr.t(1) - tr.t(0));
+  }
+  for (size_t j = 0; j < L.elements.size(); ++j) {
+    const sim::LoopElement& e = L.elements[j];
+    if (e.kind != plant::ElementKind::kActuatorRate) continue;
+    const double at_limit = out->status.element_clipped_time_s.at(j);
+    out->time_at_rate_limit_s = std::max(out->time_at_rate_limit_s.value_or(0.0), at_limit);
+    const int row = tr.RowIndex(e.row);
+    if (row < 0) continue;
+    const double peak = tr.Y.row(row).cwiseMax(e.lo).cwiseMin(e.hi).cwiseAbs().maxCoeff();
+    out->peak_force_rate_N_per_s = std::max(out->peak_force_rate_N_per_s.value_or(0.0), peak);
   }
   if (computed(roles.suspension_deflection)) {
     out->max_suspension_travel_m = out->outputs[roles.suspension_deflection].peak;
@@ -353,6 +365,8 @@ std::vector<std::pair<std::string, double>> FlattenMetrics(const ScenarioResult&
   if (r.min_tyre_load_N) v.emplace_back("min_tyre_load_N", *r.min_tyre_load_N);
   if (r.airborne_time_s) v.emplace_back("airborne_time_s", *r.airborne_time_s);
   if (r.time_on_stop_s) v.emplace_back("time_on_stop_s", *r.time_on_stop_s);
+  if (r.peak_force_rate_N_per_s) v.emplace_back("peak_force_rate_N_per_s", *r.peak_force_rate_N_per_s);
+  if (r.time_at_rate_limit_s) v.emplace_back("time_at_rate_limit_s", *r.time_at_rate_limit_s);
   return v;
 }
 

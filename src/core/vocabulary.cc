@@ -167,6 +167,10 @@ const std::vector<VocabularyEntry<Metric>>& VocabularyTable<Metric>() {
        "per scenario: time the tyre load of a tyre that could pull (static + dynamic, linear between samples) is negative: with tyre_lift_off the time the wheel is off the ground [s]"},
       {Metric::kTimeOnStop, "time_on_stop_s",
        "per scenario: time the suspension deflection is beyond the bump stop's free travel (linear between samples; needs a bump_stop) [s]"},
+      {Metric::kPeakForceRate, "peak_force_rate_N_per_s",
+       "per scenario: max |dF/dt| of the actuator forces, the lag's rate after its limit (needs controller.actuator.max_rate_N_per_s) [N/s]"},
+      {Metric::kTimeAtRateLimit, "time_at_rate_limit_s",
+       "per scenario: the longest time an actuator's force rate is at its limit, between the located switches (needs controller.actuator.max_rate_N_per_s) [s]"},
       {Metric::kStationaryComfortAw, "stationary_comfort_aw",
        "per ISO 8608 scenario: a_w from the Lyapunov equation (no simulation) [m/s^2]"},
       {Metric::kSeatComfortAw, "seat_comfort_aw",
@@ -222,6 +226,8 @@ MetricTraits Traits(Metric m) {
     case Metric::kMinTyreLoad:
     case Metric::kAirborneTime: t.scope = MetricScope::kScenario; t.role = MetricRole::kDynamicTyreForce; break;
     case Metric::kTimeOnStop: t.scope = MetricScope::kScenario; t.role = MetricRole::kBumpStop; break;
+    case Metric::kPeakForceRate: t.scope = MetricScope::kScenario; t.role = MetricRole::kRateLimit; break;
+    case Metric::kTimeAtRateLimit: t.scope = MetricScope::kScenario; t.role = MetricRole::kRateLimit; break;
     case Metric::kStationaryComfortAw:
       t.scope = MetricScope::kScenario;
       t.role = MetricRole::kBodyAcceleration;

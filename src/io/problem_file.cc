@@ -684,6 +684,11 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
                        [](const plant::ClipElement& e) { return e.kind == plant::ElementKind::kBumpStop; }))
         n.At("metric").FailValue("needs a quarter_car plant with a bump_stop");
       break;
+    case MetricRole::kRateLimit:
+      if (pr.controller.max_force_rate_N_per_s.size() == 0 ||
+          !(pr.controller.max_force_rate_N_per_s.array().isFinite()).any())
+        n.At("metric").FailValue("needs a force rate limit (controller.actuator.max_rate_N_per_s)");
+      break;
     case MetricRole::kSeat:
       if (!pr.plant.seat) n.At("metric").FailValue("needs a quarter_car plant with a seat (plant.seat)");
       break;

@@ -129,6 +129,8 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r, bool seat) {
   o["min_tyre_load_N"] = Opt(r.min_tyre_load_N);
   o["airborne_time_s"] = Opt(r.airborne_time_s);
   if (r.time_on_stop_s) o["time_on_stop_s"] = *r.time_on_stop_s;
+  if (r.peak_force_rate_N_per_s) o["peak_force_rate_N_per_s"] = *r.peak_force_rate_N_per_s;
+  if (r.time_at_rate_limit_s) o["time_at_rate_limit_s"] = *r.time_at_rate_limit_s;
   if (!r.cross_check_engine.empty())
     o["cross_check"] = {{"engine", r.cross_check_engine},
                         {"max_rel_diff", Opt(r.cross_check_max_rel_diff)},

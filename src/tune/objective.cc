@@ -206,6 +206,8 @@ double Objective::Metric(const MetricRef& ref, const Eigen::MatrixXd& K, const s
     case Metric::kMinTyreLoad: return r.min_tyre_load_N.value_or(NAN);
     case Metric::kAirborneTime: return r.airborne_time_s.value_or(NAN);
     case Metric::kTimeOnStop: return r.time_on_stop_s.value_or(NAN);
+    case Metric::kPeakForceRate: return r.peak_force_rate_N_per_s.value_or(NAN);
+    case Metric::kTimeAtRateLimit: return r.time_at_rate_limit_s.value_or(NAN);
     default: return NAN;
   }
 }
@@ -243,6 +245,11 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
     switch (t.role) {
       case MetricRole::kNone:
       case MetricRole::kSeat: break;  // its Wk-weighted row is selected by seat_comfort
+      case MetricRole::kRateLimit:
+        // The time at the limit comes with every run; the peak rate reads the rate elements'
+        // rows, which a selection of plant outputs does not hold.
+        if (r.metric == Metric::kPeakForceRate) o.selective = false;
+        break;
       case MetricRole::kBodyAcceleration:
         if (!t.reads_comfort && !need_output(roles.body_acceleration)) o.selective = false;
         break;

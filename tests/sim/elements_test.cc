@@ -205,6 +205,15 @@ TEST(ActuatorDynamics, LaggedRateLimitedForceStepMatchesTheClosedForm) {
   EXPECT_LT(worst, 1e-6 * kA);
   // The command is the step itself: peak_control_N reads the command, which the limit bounds.
   EXPECT_NEAR(r.peak_control_N(0), kA, 1e-9);
+  // On the limit from 0 to t1, at rate R; after it the rate (A - F) / tau = R e^(-(t - t1) / tau).
+  ASSERT_TRUE(r.time_at_rate_limit_s && r.peak_force_rate_N_per_s);
+  EXPECT_NEAR(*r.time_at_rate_limit_s, t1, 1e-9);
+  EXPECT_NEAR(*r.peak_force_rate_N_per_s, kR, 1e-9 * kR);
+  // The loader refuses the rate metrics without a rate limit.
+  j["requirements"] = {{"objective", {{{"metric", "time_at_rate_limit_s"}, {"scenario", "road"}}}}};
+  EXPECT_EQ(LoadError(j), "");
+  j["controller"]["actuator"].erase("max_rate_N_per_s");
+  EXPECT_NE(LoadError(j).find("needs a force rate limit"), std::string::npos) << LoadError(j);
 }
 
 TEST(ActuatorDynamics, LagAddsItsPoleAndLoaderChecks) {

@@ -40,6 +40,10 @@ struct ScenarioResult {
   // time W + F_dyn < 0 with F_dyn linear between samples.
   std::optional<double> min_tyre_load_N, airborne_time_s;
   std::optional<double> time_on_stop_s;  // with a bump stop
+  // With a force rate limit (controller.actuator.max_rate_N_per_s), over the actuators: the
+  // largest |F'| (from the rate elements' rows, so full evaluations only) and the longest time at
+  // the limit (located switches).
+  std::optional<double> peak_force_rate_N_per_s, time_at_rate_limit_s;
   bool actuator_limit_reached = false;
   // Cross-check of a linear loop on the other engine: largest relative difference over all
   // numeric metrics (relative to max(|a|, |b|, floor)), and the engine it ran.

@@ -90,6 +90,8 @@ enum class Metric {
   kMinTyreLoad,               // min_tyre_load_N: static load + min dynamic tyre force [N] (< 0: lift-off)
   kAirborneTime,              // airborne_time_s: time the tyre load (of a tyre that could pull) is negative [s]
   kTimeOnStop,                // time_on_stop_s: time the suspension is beyond its bump stops' free travel [s]
+  kPeakForceRate,             // peak_force_rate_N_per_s: max |F'| of the lagged, rate-limited actuators [N/s]
+  kTimeAtRateLimit,           // time_at_rate_limit_s: time an actuator's force rate is at its limit [s]
   kStationaryComfortAw,       // Lyapunov a_w on an ISO 8608 road (no simulation)
   kSeatComfortAw,             // seat_comfort_aw: a_w at the seat pan (plant.seat) [m/s^2]
   kSeatComfortVdv,            // seat_comfort_vdv [m/s^1.75]
@@ -104,7 +106,7 @@ enum class Metric {
 
 enum class MetricScope { kOutput, kScenario, kDesign };
 // The plant role a metric reads (plant::SuspensionRoles), if any.
-enum class MetricRole { kNone, kBodyAcceleration, kSuspensionDeflection, kDynamicTyreForce, kBumpStop, kSeat };
+enum class MetricRole { kNone, kBodyAcceleration, kSuspensionDeflection, kDynamicTyreForce, kBumpStop, kSeat, kRateLimit };
 
 struct MetricTraits {
   MetricScope scope = MetricScope::kOutput;
