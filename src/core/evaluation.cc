@@ -52,9 +52,6 @@ std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_fina
   return y;
 }
 
-}  // namespace
-
-namespace {
 // Appends the Wk filter to the body acceleration and, with a seat, to the seat-pan acceleration.
 void AppendComfortRows(const Problem& problem, const metrics::LinearFilter& wk, bool body, bool at_seat,
                        sim::LoopModel* L) {
@@ -200,16 +197,15 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   auto computed = [&](int output) { return output >= 0 && out->output_computed[output]; };
   if (computed(roles.body_acceleration))
     out->rms_body_acceleration = out->outputs[roles.body_acceleration].rms;
-  const int aw_row = L.weighted_acceleration_row >= 0 ? tr.RowIndex(L.weighted_acceleration_row) : -1;
-  if (aw_row >= 0 && tr.num_samples() >= 2) {
-    const Eigen::VectorXd aw = tr.Y.row(aw_row).transpose();
-    if (aw.allFinite()) out->comfort = metrics::WeightedComfort(aw, tr.t(1) - tr.t(0));
-  }
-  const int seat_row = L.seat_weighted_acceleration_row >= 0 ? tr.RowIndex(L.seat_weighted_acceleration_row) : -1;
-  if (seat_row >= 0 && tr.num_samples() >= 2) {
-    const Eigen::VectorXd aw = tr.Y.row(seat_row).transpose();
-    if (aw.allFinite()) out->seat_comfort = metrics::WeightedComfort(aw, tr.t(1) - tr.t(0));
-  }
+  // ISO 2631-1 metrics of a Wk-weighted row of the loop (body, seat), when it was simulated.
+  auto weighted_comfort = [&](int loop_row, std::optional<metrics::ComfortMetrics>* to) {
+    const int row = loop_row >= 0 ? tr.RowIndex(loop_row) : -1;
+    if (row < 0 || tr.num_samples() < 2) return;
+    const Eigen::VectorXd aw = tr.Y.row(row).transpose();
+    if (aw.allFinite()) *to = metrics::WeightedComfort(aw, tr.t(1) - tr.t(0));
+  };
+  weighted_comfort(L.weighted_acceleration_row, &out->comfort);
+  weighted_comfort(L.seat_weighted_acceleration_row, &out->seat_comfort);
   for (size_t j = 0; j < L.elements.size(); ++j) {
     const sim::LoopElement& e = L.elements[j];
     if (e.kind != plant::ElementKind::kActuatorRate) continue;

@@ -266,7 +266,8 @@ async function showResult(job) {
       }
       tr.append(el('td', {}, name), el('td', {}, fmt(first.settling_time_s)),
         el('td', {}, fmt(first.overshoot_percent) + ' / ' + fmt(first.rebound_percent)),
-        el('td', {}, fmt(s.peak_control_N)), el('td', {}, fmt(s.comfort_aw)));
+        el('td', {}, fmt(s.peak_control_N)),
+        el('td', {}, fmt(s.comfort_aw) + (s.seat_comfort_aw !== undefined ? ' (seat ' + fmt(s.seat_comfort_aw) + ')' : '')));
       body.append(tr);
     });
   }
