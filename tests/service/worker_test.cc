@@ -62,11 +62,16 @@ std::unique_ptr<ChildProcess> StartWorker(const std::string& uri, double grace_s
 long PerStart() { return std::getenv("GAINTUNE_TEST_INSTRUMENTED") ? 400 : 2500; }
 
 // 16 ISRES starts on the tracking problem.
+// Only the evaluation budget may end a start: with the default max_wall_time_s (300 s, 18.75 s per
+// start) a start slowed down by ThreadSanitizer and by progress events waiting out a database
+// outage stopped at its wall-time bound two evaluations short (CI, 2026-12-24), and the result
+// then differed from the one-process run's for a reason that is not the store's.
 json SixteenStarts() {
   json p = TrackingProblem();
   p["simulation"]["cross_check"] = false;
   p["designs"].push_back({{"name", "isres"}, {"method", "tune"}, {"algorithm", "GN_ISRES"}, {"start", "given"},
-                          {"start_K", {{0.5, 2.0}}}, {"max_evaluations", 16 * PerStart()}, {"starts", 16}, {"seed", 11}});
+                          {"start_K", {{0.5, 2.0}}}, {"max_evaluations", 16 * PerStart()}, {"starts", 16}, {"seed", 11},
+                          {"max_wall_time_s", 86400}});
   return p;
 }
 
