@@ -130,7 +130,6 @@ StateSpace QuarterCarModel(const QuarterCarParams& p) {
     a.body_force = T * Eigen::Vector4d(0, 1 / M1, 0, 0);  // on the body only (xs'' and y'')
     a.body_acceleration = s.OutputIndex("body_acceleration");
     a.body_mass_kg = M1;
-    a.force_from_seat << p.seat->seat_stiffness_N_per_m, p.seat->seat_damping_Ns_per_m, 0, 0;
     s.seat = a;
   }
   s.Complete();

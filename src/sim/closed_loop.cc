@@ -141,7 +141,7 @@ void AddSeat(const plant::StateSpace& plant, const std::vector<int>& integrated_
   if (L->d1(acc) != 0)
     throw std::invalid_argument("BuildLoop: a seat needs a body acceleration that does not follow the input's derivative");
   const int N0 = L->num_states(), N = N0 + 4, m = L->num_inputs(), R0 = L->num_rows();
-  const Eigen::RowVector4d g = at.force_from_seat;
+  const Eigen::RowVector4d g(at.params.seat_stiffness_N_per_m, at.params.seat_damping_Ns_per_m, 0, 0);  // F_seat = g w
   const Eigen::RowVector4d ga = g / at.body_mass_kg;  // F_seat's share of a
   Eigen::MatrixXd A0 = Eigen::MatrixXd::Zero(N, N), Bu = Eigen::MatrixXd::Zero(N, m);
   A0.topLeftCorner(N0, N0) = L->A0;

@@ -39,7 +39,7 @@ struct SeatFilter {
 SeatFilter SeatModel(const SeatParams& params);
 
 // How a seat sits on a plant (plant::StateSpace::seat): the closed loop (sim::BuildLoop) appends
-// its 4 states w after the controller's, adds F_seat = force_from_seat w to the body through
+// its 4 states w after the controller's, adds F_seat = k_s p + c_s p' (w = [p, p', r, r']) to the body through
 // body_force, and drives the seat by the body acceleration (output row body_acceleration, which
 // gains F_seat / body_mass_kg). The seat's states are not gain coordinates: K does not see them.
 struct SeatAttachment {
@@ -47,7 +47,6 @@ struct SeatAttachment {
   Eigen::VectorXd body_force;            // n: x' per newton on the body
   int body_acceleration = -1;            // output row of the body (floor) acceleration [m/s^2]
   double body_mass_kg = 0;               // the mass that F_seat accelerates
-  Eigen::RowVector4d force_from_seat;    // F_seat = [k_s, c_s, 0, 0] w
 };
 
 }  // namespace gaintune::plant
