@@ -22,4 +22,46 @@ Eigen::MatrixXd MatrixExponential(const Eigen::MatrixXd& M) { return M.exp(); }
 
 void MatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out) { out = M.exp(); }
 
+void BalancingScale(const Eigen::MatrixXd& M, Eigen::VectorXd* d) {
+  // Parlett and Reinsch (1969) as LAPACK's dgebal does it, with the 1-norms of the off-diagonal
+  // parts of each row and column and the 0.95 acceptance test; factors are powers of two.
+  const Eigen::Index n = M.rows();
+  d->setOnes(n);
+  if (!M.allFinite()) return;
+  Eigen::MatrixXd B = M;
+  bool changed = true;
+  for (int sweep = 0; changed && sweep < 100; ++sweep) {
+    changed = false;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      double c = B.col(i).cwiseAbs().sum() - std::abs(B(i, i));
+      double r = B.row(i).cwiseAbs().sum() - std::abs(B(i, i));
+      if (c == 0 || r == 0) continue;
+      const double s = c + r;
+      double f = 1, g = r / 2;
+      for (int k = 0; c < g && k < 1000; ++k) { f *= 2; c *= 2; r /= 2; g /= 2; }
+      g = c / 2;
+      for (int k = 0; g >= r && k < 1000; ++k) { f /= 2; c /= 2; g /= 2; r *= 2; }
+      if (c + r < 0.95 * s) {
+        (*d)(i) *= f;
+        B.col(i) *= f;
+        B.row(i) /= f;
+        changed = true;
+      }
+    }
+  }
+}
+
+void BalancedMatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out) {
+  Eigen::VectorXd d;
+  BalancingScale(M, &d);
+  if ((d.array() == 1).all()) {
+    out = M.exp();
+    return;
+  }
+  // B = D^-1 M D (exact: powers of two), e^M = D e^B D^-1.
+  const Eigen::MatrixXd B = d.cwiseInverse().asDiagonal() * M * d.asDiagonal();
+  out = B.exp();
+  out = d.asDiagonal() * out * d.cwiseInverse().asDiagonal();
+}
+
 }  // namespace gaintune

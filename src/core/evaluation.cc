@@ -78,6 +78,13 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   const bool comfort = options.comfort && roles.body_acceleration >= 0 && !P.is_discrete();
   const bool seat = options.seat_comfort && L.seat_acceleration_row >= 0;
   AppendComfortRows(problem_, wk_, comfort, seat, &L);
+  // A delayed second channel (a half car's rear road): the same loop driven on that channel, its
+  // response added to the first channel's (the loader admits only linear loops here).
+  std::optional<sim::LoopModel> L2;
+  if (sc.delayed) {
+    L2 = sim::BuildLoop(P, problem_.controller, K, sc.delayed->channel);
+    AppendComfortRows(problem_, wk_, comfort, seat, &*L2);
+  }
   out->weighted_acceleration_row = L.weighted_acceleration_row;
   out->seat_acceleration_row = L.seat_acceleration_row;
   out->seat_weighted_acceleration_row = L.seat_weighted_acceleration_row;
@@ -89,8 +96,10 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   }
   const sim::OutputSelection* sel = options.selective ? &selection_ : nullptr;
   out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel);
+  if (L2) AddDelayedResponse(&simulator_, *L2, sc, sc.simulation, sel, &out->status, &out->trajectory);
   const bool rms = options.rms || !options.selective;
-  ComputeScenarioMetrics(L, sc, out, options.known_stable, rms);
+  const sim::LoopModel* delayed = L2 ? &*L2 : nullptr;
+  ComputeScenarioMetrics(L, delayed, sc, out, options.known_stable, rms);
 
   if (options.cross_check && out->status.ok && !P.is_discrete()) {
     // Only a loop that stayed linear has an exact twin; a saturated one is CVODE only.
@@ -112,11 +121,12 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
         return;
       }
       twin.status = checker_.Simulate(L, sc.input, other, &twin.trajectory, sel);
+      if (L2) AddDelayedResponse(&checker_, *L2, sc, other, sel, &twin.status, &twin.trajectory);
       out->cross_check_engine = twin.status.engine;
       if (!twin.status.ok)
         out->cross_check_note = (twin.status.work_bound_reached ? "skipped: " : "failed: ") + twin.status.message;
       if (twin.status.ok) {
-        ComputeScenarioMetrics(L, sc, &twin, options.known_stable, rms);
+        ComputeScenarioMetrics(L, delayed, sc, &twin, options.known_stable, rms);
         const auto a = FlattenMetrics(*out), b = FlattenMetrics(twin);
         double worst = 0;
         for (const auto& [name, va] : a)
@@ -131,8 +141,26 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   }
 }
 
-void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& sc, ScenarioResult* out,
-                                       bool known_stable, bool rms) const {
+void Evaluator::AddDelayedResponse(sim::Simulator* engine, const sim::LoopModel& L2, const Scenario& sc,
+                                   const sim::SimulationOptions& options, const sim::OutputSelection* selection,
+                                   sim::SimulationStatus* status, sim::Trajectory* traj) {
+  if (!status->ok) return;
+  sim::Trajectory& d = delayed_trajectory_;
+  const sim::SimulationStatus st = engine->Simulate(L2, sc.delayed->input, options, &d, selection);
+  if (!st.ok) {
+    *status = st;
+    status->message = sc.delayed->channel_name + " (delayed " + std::to_string(sc.delayed->delay_s) + " s): " + st.message;
+    return;
+  }
+  status->steps += st.steps;
+  // The same loop on the same grid and selection: the same layout.
+  traj->Y += d.Y;
+  if (traj->U.size() == d.U.size()) traj->U += d.U;
+  if (traj->xi.size() == d.xi.size()) traj->xi += d.xi;
+}
+
+void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const sim::LoopModel* delayed, const Scenario& sc,
+                                       ScenarioResult* out, bool known_stable, bool rms) const {
   const auto& P = problem_.plant;
   const auto& roles = problem_.roles;
   const sim::Trajectory& tr = out->trajectory;
@@ -165,6 +193,12 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
   const auto final_input = sc.input.FinalValue();
   std::optional<Eigen::VectorXd> steady;
   if (final_input) steady = SteadyRows(L, *final_input, known_stable);
+  if (steady && delayed) {
+    // The delayed input ends at the same value: the steady states add.
+    const auto second = SteadyRows(*delayed, *final_input, true);
+    if (second) *steady += *second;
+    else steady.reset();
+  }
   metrics::StepMetricsOptions with_absolute = sc.step_metrics;
   with_absolute.rms = rms;
   with_absolute.sampled = L.discrete;  // MATLAB stepinfo on a discrete model: no interpolation
@@ -216,25 +250,44 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const Scenario& 
     const double peak = tr.Y.row(row).cwiseMax(e.lo).cwiseMin(e.hi).cwiseAbs().maxCoeff();
     out->peak_force_rate_N_per_s = std::max(out->peak_force_rate_N_per_s.value_or(0.0), peak);
   }
+  // Two axles (a half car): each summary is the worse axle's.
+  auto worst = [](std::optional<double>* to, double v, bool larger) {
+    *to = to->has_value() ? (larger ? std::max(**to, v) : std::min(**to, v)) : v;
+  };
+  if (computed(roles.rear_suspension_deflection))
+    worst(&out->max_suspension_travel_m, out->outputs[roles.rear_suspension_deflection].peak, true);
+  if (computed(roles.rear_dynamic_tyre_force)) {
+    const double peak = out->outputs[roles.rear_dynamic_tyre_force].peak;
+    worst(&out->max_dynamic_tyre_force_N, peak, true);
+    if (roles.rear_static_tyre_load_N > 0) {
+      const double W = roles.rear_static_tyre_load_N;
+      worst(&out->max_tyre_load_ratio, peak / W, true);
+      const Eigen::VectorXd load = tr.Y.row(tr.RowIndex(roles.rear_dynamic_tyre_force)).transpose().array() + W;
+      worst(&out->min_tyre_load_N, load.minCoeff(), false);
+      worst(&out->airborne_time_s, NegativeTime(tr.t, load), true);
+    }
+  }
   if (computed(roles.suspension_deflection)) {
-    out->max_suspension_travel_m = out->outputs[roles.suspension_deflection].peak;
+    worst(&out->max_suspension_travel_m, out->outputs[roles.suspension_deflection].peak, true);
     // Every engine that runs a loop with elements reports their time at a bound (the exact
     // engine only while none is reached: 0; CVODE between its located switches).
     const int stop = L.ElementIndex(plant::ElementKind::kBumpStop);
     if (stop >= 0) out->time_on_stop_s = out->status.element_clipped_time_s.at(stop);
   }
   if (computed(roles.dynamic_tyre_force)) {
-    out->max_dynamic_tyre_force_N = out->outputs[roles.dynamic_tyre_force].peak;
+    const double peak = out->outputs[roles.dynamic_tyre_force].peak;
+    worst(&out->max_dynamic_tyre_force_N, peak, true);
     if (roles.static_tyre_load_N > 0) {
-      out->max_tyre_load_ratio = *out->max_dynamic_tyre_force_N / roles.static_tyre_load_N;
+      worst(&out->max_tyre_load_ratio, peak / roles.static_tyre_load_N, true);
       const auto load = tr.Y.row(tr.RowIndex(roles.dynamic_tyre_force)).array() + roles.static_tyre_load_N;
       const int contact = L.ElementIndex(plant::ElementKind::kTyreContact);
       // A tyre that lifts off carries no less than zero (the sum Fs + g(v) rounds to 1e-10 N).
-      out->min_tyre_load_N = contact >= 0 ? std::max(0.0, load.minCoeff()) : load.minCoeff();
+      worst(&out->min_tyre_load_N, contact >= 0 ? std::max(0.0, load.minCoeff()) : load.minCoeff(), false);
       // With lift-off: the time between the located lift-off and touch-down; on the linear
       // tyre: the time its load (linear between samples) is negative.
-      out->airborne_time_s = contact >= 0 ? out->status.element_clipped_time_s.at(contact)
-                                          : NegativeTime(tr.t, load.matrix().transpose());
+      worst(&out->airborne_time_s,
+            contact >= 0 ? out->status.element_clipped_time_s.at(contact) : NegativeTime(tr.t, load.matrix().transpose()),
+            true);
     }
   }
 }
@@ -266,8 +319,10 @@ DesignResult Evaluator::Evaluate(const std::string& name, const std::string& met
     const Scenario& sc = problem_.scenarios[i];
     EvaluateScenario(K, sc, options, &d.scenarios[i]);
     if (!options.keep_trajectories) d.scenarios[i].trajectory = sim::Trajectory{};
+    // No Lyapunov solution with a delayed channel (a half car's rear road): its spectrum is not
+    // rational.
     if (options.stationary && sc.random_road && d.poles.stable && !problem_.plant.is_discrete() &&
-        sc.channel.kind == sim::ChannelKind::kDisturbance) {
+        sc.channel.kind == sim::ChannelKind::kDisturbance && !sc.delayed) {
       try {
         d.stationary.push_back(Stationary(K, sc));
       } catch (const std::exception& e) {
@@ -281,6 +336,9 @@ DesignResult Evaluator::Evaluate(const std::string& name, const std::string& met
 StationaryComfort Evaluator::Stationary(const Eigen::MatrixXd& K, const Scenario& sc) const {
   if (!sc.random_road || problem_.plant.is_discrete() || sc.channel.kind != sim::ChannelKind::kDisturbance)
     throw std::invalid_argument("stationary comfort needs an ISO 8608 road scenario on a continuous plant");
+  if (sc.delayed)
+    throw std::invalid_argument("stationary comfort has no wheelbase delay: scenario " + sc.name + " also drives " +
+                                sc.delayed->channel_name + " delayed");
   const sim::LoopModel L = sim::BuildLoop(problem_.plant, problem_.controller, K, sc.channel);
   Eigen::MatrixXd Acl, Ccl;
   Eigen::VectorXd bcl, dcl;

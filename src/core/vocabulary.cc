@@ -60,6 +60,7 @@ template <>
 const std::vector<VocabularyEntry<PlantType>>& VocabularyTable<PlantType>() {
   static const std::vector<VocabularyEntry<PlantType>> t = {
       {PlantType::kQuarterCar, "quarter_car", "two-mass quarter car with an actuator (paper's tractor model)"},
+      {PlantType::kHalfCar, "half_car", "pitch-plane half car: a body on two axles, an actuator per axle, the rear road delayed"},
       {PlantType::kStateSpace, "state_space", "any linear plant as A, B, C, D (continuous or discrete)"},
   };
   return t;

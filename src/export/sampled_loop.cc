@@ -130,12 +130,26 @@ SampledTrajectory SimulateSampled(const Problem& problem, const DiscreteControll
                                           problem.controller.num_integrators()), scenario.channel);
   const int N_loop = L.num_states(), extra = N_loop - n;
   const Eigen::VectorXd G = L.b0 + L.Bu * inj;
+  // A delayed second road (a half car's rear, Scenario::delayed): its own columns, added.
+  const road::Signal* rear = scenario.delayed ? &scenario.delayed->input : nullptr;
+  Eigen::VectorXd er1 = Eigen::VectorXd::Zero(n), fr = Eigen::VectorXd::Zero(q), f1r = Eigen::VectorXd::Zero(q);
+  Eigen::VectorXd Gr;
+  if (rear) {
+    const int j = scenario.delayed->channel.index;
+    er1 = P.E1.col(j);
+    fr = P.F.col(j);
+    f1r = P.F1.col(j);
+    Gr = sim::BuildLoop(P, problem.controller, Eigen::MatrixXd::Zero(m, P.num_states() + problem.controller.num_integrators()),
+                        scenario.delayed->channel).b0;
+  }
   const Eigen::MatrixXd C_extra = L.C0.block(0, n, q, extra);
   const Eigen::MatrixXd D_loop = L.Du.topRows(q);
   const int substeps = std::max(1, static_cast<int>(std::ceil(Ts / options.max_substep_s - 1e-9)));
   const double h = Ts / substeps;
   const FohStep uniform = MakeFohStep(L.A0, L.Bu, G, h);
-  std::map<long long, FohStep> split_cache;  // sub-steps cut at a breakpoint, by length in ns*1e3
+  const FohStep uniform_rear = rear ? MakeFohStep(L.A0, L.Bu, Gr, h) : FohStep{};
+  // Sub-steps cut at a breakpoint, by length in ns*1e3: the step, and the rear road's.
+  std::map<long long, std::pair<FohStep, FohStep>> split_cache;
   const auto& pieces = scenario.input.pieces();
   const long N = static_cast<long>(std::floor(horizon / Ts + 1e-9)) + 1;
 
@@ -156,20 +170,25 @@ SampledTrajectory SimulateSampled(const Problem& problem, const DiscreteControll
   ControllerState s = InitialState(c);
   Eigen::VectorXd xi = Eigen::VectorXd::Zero(N_loop);  // at rest before t = 0
   Eigen::VectorXd u(m), v(m);
+  auto rear_value = [&](double t) { return rear ? rear->Value(t) : 0.0; };
   auto record_fine = [&](long idx, double t, const Eigen::VectorXd& xi_t, double w, double dw,
                          const Eigen::VectorXd& u_t) {
-    const Eigen::VectorXd x = xi_t.head(n) + e1 * w;
+    Eigen::VectorXd x = xi_t.head(n) + e1 * w;
     const Eigen::VectorXd ut = u_t + inj * w;
     tr.t_fine(idx) = t;
     Eigen::VectorXd y = P.C * x;
     if (extra > 0) y += C_extra * xi_t.tail(extra);
     tr.Y_fine.col(idx) = y + D_loop * ut + f * w + f1 * dw;
+    if (rear) {
+      const double wr = rear->Value(t);
+      tr.Y_fine.col(idx) += P.C * (er1 * wr) + fr * wr + f1r * rear->Derivative(t);
+    }
     tr.U_fine.col(idx) = u_t;
   };
   for (long k = 0; k < N; ++k) {
     const double tk = k * Ts;
     const double wk = scenario.input.Value(tk);
-    const Eigen::VectorXd x = xi.head(n) + e1 * wk;
+    const Eigen::VectorXd x = xi.head(n) + e1 * wk + er1 * rear_value(tk);
     const Eigen::VectorXd meas = c.Cm * x;
     tr.xpred.col(k) = s.xpred;
     tr.q.col(k) = s.q;
@@ -188,19 +207,34 @@ SampledTrajectory SimulateSampled(const Problem& problem, const DiscreteControll
       std::vector<double> cuts{a};
       for (const auto& p : pieces)
         if (p.start_s > a + 1e-12 * Ts && p.start_s < b - 1e-12 * Ts) cuts.push_back(p.start_s);
+      if (rear) {
+        for (const auto& p : rear->pieces())
+          if (p.start_s > a + 1e-12 * Ts && p.start_s < b - 1e-12 * Ts) cuts.push_back(p.start_s);
+        std::sort(cuts.begin(), cuts.end());
+        cuts.erase(std::unique(cuts.begin(), cuts.end()), cuts.end());
+      }
       cuts.push_back(b);
       for (size_t i = 0; i + 1 < cuts.size(); ++i) {
         const double t0 = cuts[i], t1 = cuts[i + 1];
         const road::SignalPiece& piece = pieces[scenario.input.PieceAt(t0)];
         const double w0 = road::PieceValue(piece, t0), w1 = road::PieceValue(piece, t1);
         const FohStep* st = &uniform;
+        const FohStep* sr = &uniform_rear;
         if (cuts.size() > 2) {
           const long long key = std::llround((t1 - t0) * 1e12);
           auto it = split_cache.find(key);
-          if (it == split_cache.end()) it = split_cache.emplace(key, MakeFohStep(L.A0, L.Bu, G, t1 - t0)).first;
-          st = &it->second;
+          if (it == split_cache.end())
+            it = split_cache.emplace(key, std::make_pair(MakeFohStep(L.A0, L.Bu, G, t1 - t0),
+                                                         rear ? MakeFohStep(L.A0, L.Bu, Gr, t1 - t0) : FohStep{})).first;
+          st = &it->second.first;
+          sr = &it->second.second;
         }
         xi = st->Phi * xi + st->Gu * u + st->G0 * w0 + st->G1 * (w1 - w0);
+        if (rear) {
+          const road::SignalPiece& rp = rear->pieces()[rear->PieceAt(t0)];
+          const double r0 = road::PieceValue(rp, t0), r1 = road::PieceValue(rp, t1);
+          xi += sr->G0 * r0 + sr->G1 * (r1 - r0);
+        }
       }
       if (j + 1 < substeps) {
         const double wb = scenario.input.Value(b);

@@ -93,6 +93,38 @@ plant::QuarterCarParams ReadQuarterCar(const JsonNode& params) {
   return p;
 }
 
+plant::AxleParams ReadAxle(const JsonNode& axle) {
+  if (!axle.is_object()) axle.Fail("must be an object, got " + TypeName(axle.json()));
+  axle.ExpectObject({"unsprung_mass_kg", "suspension_stiffness_N_per_m", "suspension_damping_Ns_per_m",
+                     "tyre_stiffness_N_per_m", "tyre_damping_Ns_per_m", "description", "source"});
+  axle.String("description", std::string());
+  axle.String("source", std::string());
+  plant::AxleParams p;
+  p.unsprung_mass_kg = axle.Positive("unsprung_mass_kg");
+  p.suspension_stiffness_N_per_m = axle.Positive("suspension_stiffness_N_per_m");
+  p.suspension_damping_Ns_per_m = axle.NonNegative("suspension_damping_Ns_per_m");
+  p.tyre_stiffness_N_per_m = axle.Positive("tyre_stiffness_N_per_m");
+  p.tyre_damping_Ns_per_m = axle.NonNegative("tyre_damping_Ns_per_m", 0.0);
+  return p;
+}
+
+// /plant/params of a half_car (plant::HalfCarParams).
+plant::HalfCarParams ReadHalfCar(const JsonNode& params) {
+  if (!params.is_object()) params.Fail("must be an object, got " + TypeName(params.json()));
+  params.ExpectObject({"body_mass_kg", "pitch_inertia_kg_m2", "front_axle_to_cg_m", "rear_axle_to_cg_m", "front",
+                       "rear", "travel_speed_kmh", "gravity_m_per_s2"});
+  plant::HalfCarParams p;
+  p.body_mass_kg = params.Positive("body_mass_kg");
+  p.pitch_inertia_kg_m2 = params.Positive("pitch_inertia_kg_m2");
+  p.front_axle_to_cg_m = params.Positive("front_axle_to_cg_m");
+  p.rear_axle_to_cg_m = params.Positive("rear_axle_to_cg_m");
+  p.front = ReadAxle(params.At("front"));
+  p.rear = ReadAxle(params.At("rear"));
+  if (params.Has("travel_speed_kmh")) p.travel_speed_m_per_s = params.Positive("travel_speed_kmh") / 3.6;
+  p.gravity_m_per_s2 = params.Positive("gravity_m_per_s2", 9.80665);
+  return p;
+}
+
 // /controller/actuator: a first-order lag (time_constant_s, or bandwidth_Hz: tau = 1 / (2 pi f))
 // and a force rate limit, each a number (every actuator) or one entry per actuator.
 void ReadActuator(const JsonNode& ac, const plant::StateSpace& P, sim::ControllerStructure* c) {
@@ -665,6 +697,9 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
   }
   if (traits.needs_random_road && !sc->random_road)
     n.At("scenario").FailValue(name + " needs an iso8608 scenario");
+  if (traits.needs_random_road && !traits.needs_simulation && sc->delayed)
+    n.At("scenario").FailValue(name + " is a Lyapunov solution, which has no wheelbase delay: on a half car's \"road\" "
+                               "use the simulated comfort_aw, or a scenario on front_road alone");
   switch (traits.role) {
     case MetricRole::kNone: break;
     case MetricRole::kBodyAcceleration:
@@ -974,6 +1009,13 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
     if (auto seat = pl.Get("seat")) pr.quarter_car->seat = ReadSeat(*seat);
     pr.plant = plant::QuarterCarModel(*pr.quarter_car);
     pr.roles = plant::QuarterCarRoles(*pr.quarter_car, pr.plant);
+  } else if (pr.plant_type == PlantType::kHalfCar) {
+    pl.ExpectObject({"type", "description", "source", "params"});
+    pl.String("description", std::string());
+    pl.String("source", std::string());
+    pr.half_car = ReadHalfCar(pl.At("params"));
+    pr.plant = plant::HalfCarModel(*pr.half_car);
+    pr.roles = plant::HalfCarRoles(*pr.half_car, pr.plant);
   } else {
     ReadStateSpace(pl, limits, &pr);
   }
@@ -1048,17 +1090,22 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
       ReadRiseTimeLimits(s, out.step_metrics);
       out.y_final = ReadPerOutput(s, "y_final", P.output_names);
       out.y_init = ReadPerOutput(s, "y_init", P.output_names);
-      // Channel: a disturbance (road) or an actuator input, by name.
-      std::string ch = s.String("channel", P.num_disturbances() ? P.disturbance_names[0] : P.input_names[0]);
-      const int di = P.DisturbanceIndex(ch), ui = P.InputIndex(ch);
+      // Channel: a disturbance (road) or an actuator input, by name. On a half car "road" (the
+      // default) is both tyres' road: front_road now, rear_road wheelbase / speed later.
+      const bool half_car = pr.plant_type == PlantType::kHalfCar;
+      const std::string both_roads = "road";
+      std::string ch = s.String("channel", half_car ? both_roads
+                                                    : P.num_disturbances() ? P.disturbance_names[0] : P.input_names[0]);
+      const bool delayed_road = half_car && ch == both_roads;
+      const int di = delayed_road ? P.DisturbanceIndex("front_road") : P.DisturbanceIndex(ch), ui = P.InputIndex(ch);
       if (di >= 0) {
         out.channel = {sim::ChannelKind::kDisturbance, di};
-        out.channel_unit = pr.plant_type == PlantType::kQuarterCar ? "m" : "";
+        out.channel_unit = pr.plant_type != PlantType::kStateSpace ? "m" : "";
       } else if (ui >= 0) {
         out.channel = {sim::ChannelKind::kActuator, ui};
-        out.channel_unit = pr.plant_type == PlantType::kQuarterCar ? "N" : "";
+        out.channel_unit = pr.plant_type != PlantType::kStateSpace ? "N" : "";
       } else {
-        std::string list;
+        std::string list = half_car ? both_roads + " (front_road, then rear_road delayed)" : std::string();
         for (const auto& d : P.disturbance_names) list += (list.empty() ? "" : ", ") + d;
         for (const auto& u : P.input_names) list += (list.empty() ? "" : ", ") + u;
         s.At("channel").FailValue("must name a disturbance or an input of the plant (" + list + ")");
@@ -1066,6 +1113,20 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
       out.channel_name = ch;
       out.input = ReadInput(s.At("input"), base_dir, out.simulation, limits, &out);
       out.input_amplitude = out.input.MaxAbs();
+      if (delayed_road) {
+        // The rear tyre meets the road the front met (a + b) / v later: v is the ISO 8608 road's
+        // own speed, or the plant's travel speed for every other input.
+        const double v = out.random_road ? out.random_road->speed_m_per_s : pr.half_car->travel_speed_m_per_s;
+        if (!(v > 0))
+          s.Fail("a half-car scenario on the channel \"road\" needs the travel speed for the rear road's delay: "
+                 "/plant/params/travel_speed_kmh (or an iso8608 input, which has its own speed)");
+        DelayedChannel dc;
+        dc.channel = {sim::ChannelKind::kDisturbance, P.DisturbanceIndex("rear_road")};
+        dc.channel_name = "rear_road";
+        dc.delay_s = pr.half_car->wheelbase_m() / v;
+        dc.input = road::Delayed(out.input, dc.delay_s);
+        out.delayed = std::move(dc);
+      }
       pr.scenarios.push_back(std::move(out));
     }
   }
@@ -1135,7 +1196,22 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
   if (auto rq = root.Get("requirements")) pr.requirements = ReadRequirements(*rq, pr);
   if (pr.uncertainty && pr.requirements.objective.empty())
     root.At("uncertainty").Fail("a Monte Carlo report needs /requirements (its yield is the share of samples meeting them)");
+  // A delayed channel is added by superposition: the loop must be linear in its inputs.
+  for (size_t i = 0; i < pr.scenarios.size(); ++i) {
+    if (!pr.scenarios[i].delayed) continue;
+    const std::string why = "scenario " + pr.scenarios[i].name + " drives front_road and, delayed, rear_road: "
+                            "the two responses are added, which needs a linear loop";
+    if (pr.controller.max_force.size() > 0) root.At("controller").At("max_force_N").Fail(why + " (no actuator limit; "
+                                            "constrain peak_control_N instead)");
+    const auto& rate = pr.controller.max_force_rate_N_per_s;
+    if (rate.size() > 0 && rate.array().isFinite().any())
+      root.At("controller").At("actuator").At("max_rate_N_per_s").Fail(why + " (no force rate limit)");
+    break;
+  }
   for (size_t i = 0; i < pr.designs.size(); ++i) {
+    if (pr.designs[i].tune && pr.designs[i].tune->algorithm == "ipopt" && pr.plant_type == PlantType::kHalfCar)
+      root.At("designs").Index(i).At("algorithm").FailValue(
+          "differentiates single-channel loops: a half car (two roads, the rear delayed) needs an NLopt or GT_ algorithm");
     if (pr.designs[i].tune && pr.requirements.objective.empty())
       root.At("designs").Index(i).Fail("a tune design needs /requirements/objective");
     if (pr.designs[i].tune && pr.designs[i].tune->algorithm == "ipopt" &&

@@ -91,6 +91,8 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r, bool seat) {
   OJson o;
   o["input"] = {{"type", ToString(sc.input_type)}, {"channel", sc.channel_name}, {"unit", sc.channel_unit},
                 {"amplitude", Num(sc.input_amplitude)}};
+  if (sc.delayed)
+    o["input"]["delayed"] = {{"channel", sc.delayed->channel_name}, {"delay_s", Num(sc.delayed->delay_s)}};
   o["horizon_s"] = sc.simulation.horizon_s;
   o["output_step_s"] = sc.simulation.output_step_s;
   o["engine"] = r.status.engine;

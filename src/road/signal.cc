@@ -35,6 +35,22 @@ Signal::Signal(std::vector<SignalPiece> pieces) : pieces_(std::move(pieces)) {
   if (pieces_.empty() || pieces_.front().start_s > 0) pieces_.insert(pieces_.begin(), SignalPiece{});
 }
 
+Signal Delayed(const Signal& s, double delay_s) {
+  if (!(std::isfinite(delay_s) && delay_s >= 0))
+    throw std::invalid_argument("Delayed: the delay must be finite and >= 0, got " + std::to_string(delay_s));
+  std::vector<SignalPiece> pieces;
+  for (const SignalPiece& p : s.pieces()) {
+    const bool zero = p.c0 == 0 && p.c1 == 0 && p.amplitude == 0;
+    if (pieces.empty() && zero) continue;  // the zero before the first piece is implied
+    SignalPiece q = p;
+    q.start_s = p.start_s + delay_s;
+    // Two starts closer than the rounding of the shift: the later piece holds from there.
+    if (!pieces.empty() && !(q.start_s > pieces.back().start_s)) pieces.pop_back();
+    pieces.push_back(q);
+  }
+  return Signal(std::move(pieces));
+}
+
 int Signal::PieceAt(double t) const {
   auto it = std::upper_bound(pieces_.begin(), pieces_.end(), t,
                              [](double v, const SignalPiece& p) { return v < p.start_s; });

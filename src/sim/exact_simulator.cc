@@ -19,6 +19,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -106,6 +107,11 @@ struct ExactSimulator::Cache {
   };
   std::deque<Entry> entries;  // full grid steps, one per distinct omega (references stay valid)
   Entry scratch;              // partial steps at breakpoints off the grid
+  // Recent partial steps: a delayed road (a half car's rear) has its breakpoints at one fixed
+  // offset from the grid, so every step splits into the same two lengths, up to the rounding of
+  // the times they join. Lengths within 16 ulp of the time share one exponential.
+  std::vector<Entry> partials;
+  size_t next_partial = 0;
   Eigen::MatrixXd Acl, M, E, P, Pn;
   Eigen::VectorXd bcl;
   Eigen::MatrixXd key_Acl;    // loop the entries were computed for
@@ -137,7 +143,7 @@ struct ExactSimulator::Cache {
   void Compute(double h, bool sinusoid, double omega, bool stacked, Entry* e) {
     const int N = static_cast<int>(Acl.rows());
     Generator(h, sinusoid, omega);
-    MatrixExponential(M, E);
+    BalancedMatrixExponential(M, E);
     e->h = h;
     e->omega = omega;
     e->sinusoid = sinusoid;
@@ -160,6 +166,8 @@ struct ExactSimulator::Cache {
         key_Acl == Acl && key_bcl == bcl)
       return;
     entries.clear();
+    partials.clear();
+    next_partial = 0;
     row_used = 0;
     step_h = -1;
     key_Acl = Acl;
@@ -205,7 +213,7 @@ struct ExactSimulator::Cache {
     e.ry = ry;
     e.tails.clear();
     if (e.pow.size() != kRowBlockLog2 + 1) e.pow.resize(kRowBlockLog2 + 1);
-    MatrixExponential(M, e.pow[0]);
+    BalancedMatrixExponential(M, e.pow[0]);
     const Eigen::MatrixXd& E1 = e.pow[0];
     const Eigen::Index r = Hrows.rows(), ru = r - ry, Na = E1.rows();
     e.Ry.resize(kRowBlock * ry, Na);
@@ -301,9 +309,25 @@ void FillInput(const road::Signal& input, Trajectory* traj) {
 
 void ExactSimulator::Cache::PartialStep(const road::SignalPiece& p, double t, double h, Eigen::VectorXd* xi) {
   const bool sinusoid = p.amplitude != 0;
-  Compute(h, sinusoid, p.omega, false, &scratch);
+  const double omega = sinusoid ? p.omega : 0.0;
+  const double tol = 16 * std::numeric_limits<double>::epsilon() * std::max(std::abs(t) + h, 1e-300);
+  const Entry* e = nullptr;
+  for (const Entry& c : partials)
+    if (c.sinusoid == sinusoid && c.omega == omega && std::abs(c.h - h) <= tol) { e = &c; break; }
+  if (!e) {
+    constexpr size_t kPartials = 8;
+    Entry* slot;
+    if (partials.size() < kPartials) {
+      slot = &partials.emplace_back();
+    } else {
+      slot = &partials[next_partial];
+      next_partial = (next_partial + 1) % kPartials;
+    }
+    Compute(h, sinusoid, omega, false, slot);
+    e = slot;
+  }
   walk::Augment(p, t, sinusoid, *xi, &w);
-  next.noalias() = scratch.T * w;
+  next.noalias() = e->T * w;
   xi->swap(next);
 }
 

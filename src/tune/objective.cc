@@ -256,9 +256,11 @@ EvaluationOptions Objective::OptionsFor(const Scenario& sc) const {
       case MetricRole::kSuspensionDeflection:
       case MetricRole::kBumpStop:  // read off the bump stop's row, selected with the deflection
         if (!need_output(roles.suspension_deflection)) o.selective = false;
+        if (roles.rear_suspension_deflection >= 0) need_output(roles.rear_suspension_deflection);
         break;
       case MetricRole::kDynamicTyreForce:
         if (!need_output(roles.dynamic_tyre_force)) o.selective = false;
+        if (roles.rear_dynamic_tyre_force >= 0) need_output(roles.rear_dynamic_tyre_force);
         break;
     }
   };

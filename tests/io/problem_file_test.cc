@@ -143,8 +143,8 @@ TEST(ProblemFile, UnknownNamesAndTypes) {
   j["controller"]["integral_of"] = Json::parse(R"(["travel"])");
   EXPECT_THAT(ErrorOf(j), HasSubstr("/controller/integral_of/0 = \"travel\": is not an output of the plant"));
   j = Base();
-  j["plant"]["type"] = "half_car";
-  EXPECT_THAT(ErrorOf(j), HasSubstr("/plant/type = \"half_car\": must be one of quarter_car, state_space"));
+  j["plant"]["type"] = "full_car";
+  EXPECT_THAT(ErrorOf(j), HasSubstr("/plant/type = \"full_car\": must be one of quarter_car, half_car, state_space"));
   j = Base();
   j["scenarios"][0]["input"]["type"] = "chirp";
   EXPECT_THAT(ErrorOf(j), HasSubstr("/scenarios/0/input/type = \"chirp\": must be one of"));
@@ -217,7 +217,8 @@ TEST(ProblemFile, CsvRoadIsInterpolated) {
 }
 
 TEST(ProblemFile, ShippedProblemsLoad) {
-  for (const char* f : {"problems/kubota-m110x.json", "problems/kubota-m110x-robust.json", "problems/ctms-bus.json"}) {
+  for (const char* f : {"problems/kubota-m110x.json", "problems/kubota-m110x-robust.json", "problems/kubota-m110x-realistic.json",
+                        "problems/kubota-m110x-half-car.json", "problems/ctms-bus.json"}) {
     const Problem p = testing::LoadProblem(f);
     EXPECT_FALSE(p.source_sha256.empty());
     EXPECT_EQ(p.source_sha256.size(), 64u);

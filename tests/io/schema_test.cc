@@ -198,7 +198,8 @@ void CollectKeys(const Json& j, std::set<std::string>* keys, bool skip_values_of
 
 TEST(Schema, EveryKeyOfTheShippedProblemsIsInTheSchema) {
   const auto names = SchemaPropertyNames();
-  for (const char* p : {"problems/kubota-m110x.json", "problems/kubota-m110x-robust.json", "problems/ctms-bus.json"}) {
+  for (const char* p : {"problems/kubota-m110x.json", "problems/kubota-m110x-robust.json", "problems/kubota-m110x-realistic.json",
+                        "problems/kubota-m110x-half-car.json", "problems/ctms-bus.json"}) {
     std::set<std::string> keys;
     CollectKeys(testing::ReadJson(p), &keys);
     for (const auto& k : keys) EXPECT_TRUE(names.count(k)) << p << ": key " << k << " is not in the schema";
@@ -223,7 +224,8 @@ TEST(Schema, EveryKeyTheLoaderAllowsIsInTheSchema) {
 
 TEST(Schema, ShippedProblemsAreValid) {
   const MiniValidator v(Schema());
-  for (const char* p : {"problems/kubota-m110x.json", "problems/kubota-m110x-robust.json", "problems/ctms-bus.json"})
+  for (const char* p : {"problems/kubota-m110x.json", "problems/kubota-m110x-robust.json", "problems/kubota-m110x-realistic.json",
+                        "problems/kubota-m110x-half-car.json", "problems/ctms-bus.json"})
     EXPECT_EQ(v.Check(testing::ReadJson(p)), "") << p;
 }
 

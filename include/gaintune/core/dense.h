@@ -20,4 +20,13 @@ Eigen::VectorXcd Eigenvalues(const Eigen::MatrixXd& A, bool* converged = nullptr
 Eigen::MatrixXd MatrixExponential(const Eigen::MatrixXd& M);
 void MatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out);
 
+// e^M after a diagonal similarity D^-1 M D that balances the 1-norms of M's rows and columns
+// (powers of two, so the scaling itself rounds nothing; BalancingScale writes D's diagonal):
+// e^M = D e^(D^-1 M D) D^-1. Pade with scaling and squaring errs relative to the norm of its
+// argument, so a loop whose entries span many decades (an actuator lag: K / tau ~ 1e7 N/(m s)
+// next to 1 / M ~ 1e-3) loses the small states' digits without it. A balanced M (D = I) gives
+// exactly MatrixExponential(M).
+void BalancingScale(const Eigen::MatrixXd& M, Eigen::VectorXd* d);
+void BalancedMatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out);
+
 }  // namespace gaintune

@@ -145,11 +145,19 @@ class Evaluator {
   StationaryComfort Stationary(const Eigen::MatrixXd& K, const Scenario& scenario) const;
 
  private:
-  void ComputeScenarioMetrics(const sim::LoopModel& loop, const Scenario& scenario,
+  // `delayed`: the loop of the scenario's delayed channel (Scenario::delayed), whose response is
+  // already added into out->trajectory; its steady state is added to the first loop's.
+  void ComputeScenarioMetrics(const sim::LoopModel& loop, const sim::LoopModel* delayed, const Scenario& scenario,
                               ScenarioResult* out, bool known_stable, bool rms) const;
+  // Runs the delayed channel's loop on `engine` and adds its response into *traj (a failure
+  // replaces *status).
+  void AddDelayedResponse(sim::Simulator* engine, const sim::LoopModel& delayed, const Scenario& scenario,
+                          const sim::SimulationOptions& options, const sim::OutputSelection* selection,
+                          sim::SimulationStatus* status, sim::Trajectory* traj);
   const Problem& problem_;
   sim::Simulator simulator_;
   sim::Simulator checker_;
+  sim::Trajectory delayed_trajectory_;  // the delayed channel's response before it is added
   sim::OutputSelection selection_;  // of the last selective evaluation
   metrics::LinearFilter wk_;
 };

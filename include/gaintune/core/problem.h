@@ -14,6 +14,7 @@
 
 #include "gaintune/core/vocabulary.h"
 #include "gaintune/metrics/step_metrics.h"
+#include "gaintune/plant/half_car.h"
 #include "gaintune/plant/quarter_car.h"
 #include "gaintune/plant/state_space.h"
 #include "gaintune/road/signal.h"
@@ -26,6 +27,16 @@ namespace gaintune {
 struct RandomRoadInfo {
   std::string road_class;   // "A".."H"
   double speed_m_per_s = 0;
+};
+
+// A second channel a scenario drives with its own input delayed: a half car's rear road, which
+// the rear tyre meets wheelbase / travel speed after the front tyre. The loop is linear, so its
+// response is the sum of the two channels' responses (the Evaluator runs both and adds them).
+struct DelayedChannel {
+  sim::InputChannel channel;
+  std::string channel_name;  // e.g. "rear_road"
+  double delay_s = 0;        // > 0
+  road::Signal input;        // the scenario's input s(t - delay_s), 0 before
 };
 
 struct Scenario {
@@ -43,6 +54,7 @@ struct Scenario {
   // (MATLAB stepinfo's yfinal and yinit) instead of the model's steady state and 0.
   std::vector<std::optional<double>> y_final, y_init;
   std::optional<RandomRoadInfo> random_road;
+  std::optional<DelayedChannel> delayed;  // a half car's rear road on the channel "road"
 };
 
 // LQR / LQI on the gain coordinates z: minimise int z'Qz + u'Ru + 2 z'Nu (continuous) or the
@@ -177,6 +189,7 @@ struct Problem {
   std::string source_sha256;     // of the file's bytes
   PlantType plant_type = PlantType::kStateSpace;
   std::optional<plant::QuarterCarParams> quarter_car;
+  std::optional<plant::HalfCarParams> half_car;
   plant::StateSpace plant;
   plant::SuspensionRoles roles;
   sim::ControllerStructure controller;

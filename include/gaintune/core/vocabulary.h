@@ -37,7 +37,7 @@ enum class Algorithm {
   kIpopt,
 };
 
-enum class PlantType { kQuarterCar, kStateSpace };
+enum class PlantType { kQuarterCar, kHalfCar, kStateSpace };
 
 // A named parameter of the quarter-car plant (plant::QuarterCarParams), as variants and
 // uncertain parameters name it.

@@ -80,6 +80,11 @@ struct SuspensionRoles {
   int suspension_deflection = -1;  // m, for suspension travel
   int dynamic_tyre_force = -1;     // N, for tyre load
   double static_tyre_load_N = 0;   // N, > 0 when known: dynamic load is reported over it
+  // A second axle (the half car's rear; -1 and 0: none). The summaries (suspension travel, tyre
+  // load, lift-off) are then the worst of the two axles.
+  int rear_suspension_deflection = -1;
+  int rear_dynamic_tyre_force = -1;
+  double rear_static_tyre_load_N = 0;
 };
 
 }  // namespace gaintune::plant

@@ -39,6 +39,10 @@ class Signal {
   std::vector<SignalPiece> pieces_;
 };
 
+// s(t - delay): every piece starts delay_s later, and the signal is 0 before (the rear tyre of a
+// half car on the front tyre's road). delay_s finite and >= 0.
+Signal Delayed(const Signal& s, double delay_s);
+
 double PieceValue(const SignalPiece& p, double t);
 double PieceDerivative(const SignalPiece& p, double t);
 

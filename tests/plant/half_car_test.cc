@@ -1,0 +1,182 @@
+// The half car (plant/half_car.h, plant type "half_car") against an independent SciPy reference
+// (tests/data/half_car_reference.py, output half_car_reference.json): the equations of motion in
+// physical coordinates, a 2 x 10 gain on both actuators with and without their lags, and the kerb
+// on both tyres, the rear one wheelbase / speed later, by Radau at rtol 1e-12 between the roads'
+// breakpoints. Also the loader's rules for the delayed rear road and the balanced exponential the
+// exact engine needs for the lags.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <nlohmann/json.hpp>
+
+#include "gaintune/core/dense.h"
+#include "gaintune/core/evaluation.h"
+#include "gaintune/io/problem_file.h"
+#include "gaintune/plant/half_car.h"
+#include "test_util.h"
+
+namespace gaintune {
+namespace {
+
+using Json = nlohmann::json;
+
+Json ReferenceProblem() { return testing::ReadJson("tests/data/half_car_problem.json"); }
+
+TEST(HalfCar, OpenLoopPolesMatchTheReference) {
+  const Json ref = testing::ReadJson("tests/data/half_car_reference.json");
+  const Problem p = io::ParseProblem(ReferenceProblem().dump(), ".");
+  ASSERT_EQ(p.plant.num_states(), 8);
+  ASSERT_EQ(p.plant.num_inputs(), 2);
+  ASSERT_EQ(p.plant.num_disturbances(), 2);
+  std::vector<std::complex<double>> ours;
+  const Eigen::VectorXcd ev = Eigenvalues(p.plant.A);
+  for (int i = 0; i < ev.size(); ++i) ours.push_back(ev(i));
+  const auto& poles = ref.at("open_loop_poles");
+  ASSERT_EQ(poles.size(), ours.size());
+  for (const auto& z : poles) {
+    const std::complex<double> want(z[0].get<double>(), z[1].get<double>());
+    double best = INFINITY;
+    for (const auto& o : ours) best = std::min(best, std::abs(o - want));
+    EXPECT_LT(best, 1e-9 * std::abs(want)) << want;
+  }
+}
+
+TEST(HalfCar, StaticLoadsAndDelayAreTheClosedForms) {
+  const Problem p = io::ParseProblem(ReferenceProblem().dump(), ".");
+  ASSERT_TRUE(p.half_car.has_value());
+  const double g = 9.80665, L = 1.449 + 0.801;
+  // W_f = (M b / L + m_f) g: the 790 kg front corner of the paper; W_r = (M a / L + m_r) g.
+  EXPECT_NEAR(p.roles.static_tyre_load_N, (1967 * 0.801 / L + 90) * g, 1e-9);
+  EXPECT_NEAR(p.roles.rear_static_tyre_load_N, (1967 * 1.449 / L + 200) * g, 1e-9);
+  EXPECT_NEAR(p.roles.static_tyre_load_N / g, 790.252, 1e-9);
+  ASSERT_TRUE(p.scenarios[0].delayed.has_value());
+  EXPECT_EQ(p.scenarios[0].delayed->channel_name, "rear_road");
+  EXPECT_NEAR(p.scenarios[0].delayed->delay_s, L / (8 / 3.6), 1e-15);  // 1.0125 s at 8 km/h
+  EXPECT_FALSE(p.scenarios[1].delayed.has_value());  // front_road alone
+  // The rear road is the front's, later: 0 before the delay, the ramp's middle 0.05 s after it.
+  const road::Signal& rear = p.scenarios[0].delayed->input;
+  const double d = p.scenarios[0].delayed->delay_s;
+  EXPECT_EQ(rear.Value(d - 1e-9), 0.0);
+  EXPECT_NEAR(rear.Value(d + 0.05), 0.035, 1e-12);
+  EXPECT_NEAR(rear.Value(d + 0.2), 0.07, 1e-15);
+}
+
+// Both engines against Radau, on every output the reference samples (every 10 ms for 4 s).
+void CheckKerb(bool lag, sim::Engine engine, double tol) {
+  const Json ref = testing::ReadJson("tests/data/half_car_reference.json").at(lag ? "kerb_lag" : "kerb_ideal");
+  Json j = ReferenceProblem();
+  if (!lag) j["controller"].erase("actuator");
+  j["simulation"]["engine"] = engine == sim::Engine::kExact ? "exact" : "cvode";
+  const Problem p = io::ParseProblem(j.dump(), ".");
+  Evaluator ev(p);
+  EvaluationOptions o;
+  o.keep_trajectories = true;
+  o.stationary = false;
+  ScenarioResult r;
+  ev.EvaluateScenario(p.designs[0].K, p.scenarios[0], o, &r);
+  ASSERT_TRUE(r.status.ok) << r.status.message;
+  const sim::Trajectory& tr = r.trajectory;
+  const auto& t = ref.at("t");
+  int checked = 0;
+  for (const auto& [name, values] : ref.items()) {
+    if (name == "t") continue;
+    const int out = p.plant.OutputIndex(name);
+    ASSERT_GE(out, 0) << name;
+    const int row = tr.RowIndex(out);
+    ASSERT_GE(row, 0) << name;
+    double scale = 0, worst = 0;
+    for (const auto& v : values) scale = std::max(scale, std::abs(v.get<double>()));
+    for (size_t i = 0; i < t.size(); ++i) {
+      const int k = static_cast<int>(std::lround(t[i].get<double>() / 1e-3));
+      worst = std::max(worst, std::abs(tr.Y(row, k) - values[i].get<double>()));
+    }
+    EXPECT_LT(worst, tol * scale) << name << (lag ? " with lags" : " ideal") << " on " << r.status.engine;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 9);
+  // The summaries are the worse axle's.
+  const int yf = p.plant.OutputIndex("front_suspension_deflection"), yr = p.plant.OutputIndex("rear_suspension_deflection");
+  ASSERT_TRUE(r.max_suspension_travel_m.has_value());
+  EXPECT_EQ(*r.max_suspension_travel_m, std::max(r.outputs[yf].peak, r.outputs[yr].peak));
+  const int ff = p.plant.OutputIndex("front_dynamic_tyre_force"), fr = p.plant.OutputIndex("rear_dynamic_tyre_force");
+  ASSERT_TRUE(r.max_tyre_load_ratio.has_value());
+  EXPECT_EQ(*r.max_tyre_load_ratio, std::max(r.outputs[ff].peak / p.roles.static_tyre_load_N,
+                                             r.outputs[fr].peak / p.roles.rear_static_tyre_load_N));
+}
+
+TEST(HalfCar, KerbOnBothTyresMatchesRadauExact) { CheckKerb(false, sim::Engine::kExact, 1e-8); }
+TEST(HalfCar, KerbOnBothTyresMatchesRadauCvode) { CheckKerb(false, sim::Engine::kCvode, 1e-7); }
+TEST(HalfCar, KerbWithActuatorLagsMatchesRadauExact) { CheckKerb(true, sim::Engine::kExact, 1e-8); }
+TEST(HalfCar, KerbWithActuatorLagsMatchesRadauCvode) { CheckKerb(true, sim::Engine::kCvode, 1e-7); }
+
+TEST(HalfCar, TheLoaderStatesItsRules) {
+  {
+    Json j = ReferenceProblem();
+    j["plant"]["params"].erase("travel_speed_kmh");
+    EXPECT_NE(testing::LoadError(j).find("/scenarios/0: a half-car scenario on the channel \"road\" needs the travel speed"),
+              std::string::npos) << testing::LoadError(j);
+    // Without a road scenario it needs no speed.
+    j["scenarios"] = Json::array({j["scenarios"][1]});
+    EXPECT_EQ(testing::LoadError(j), "");
+  }
+  {
+    Json j = ReferenceProblem();
+    j["controller"]["max_force_N"] = 20000;
+    EXPECT_NE(testing::LoadError(j).find("/controller/max_force_N: scenario kerb drives front_road and, delayed, rear_road"),
+              std::string::npos) << testing::LoadError(j);
+  }
+  {
+    Json j = ReferenceProblem();
+    j["scenarios"].push_back({{"name", "field"}, {"input", {{"type", "iso8608"}, {"class", "C"}, {"speed_kmh", 10}}}});
+    j["requirements"] = {{"objective", Json::array({{{"metric", "stationary_comfort_aw"}, {"scenario", "field"}}})}};
+    EXPECT_NE(testing::LoadError(j).find("/requirements/objective/0/scenario = \"field\": stationary_comfort_aw is a "
+                                         "Lyapunov solution, which has no wheelbase delay"),
+              std::string::npos) << testing::LoadError(j);
+    // The ISO 8608 road's own speed sets its delay: 2.25 m at 10 km/h.
+    j.erase("requirements");
+    const Problem p = io::ParseProblem(j.dump(), ".");
+    EXPECT_NEAR(p.scenarios[2].delayed->delay_s, 2.25 / (10 / 3.6), 1e-15);
+  }
+  {
+    Json j = ReferenceProblem();
+    j["requirements"] = {{"objective", Json::array({{{"metric", "settling_time_s"}, {"scenario", "kerb"},
+                                                     {"output", "front_suspension_deflection"}}})}};
+    j["designs"].push_back({{"name", "ip"}, {"method", "tune"}, {"algorithm", "ipopt"}, {"start", "reference"}});
+    EXPECT_NE(testing::LoadError(j).find("/designs/1/algorithm = \"ipopt\": differentiates single-channel loops"),
+              std::string::npos) << testing::LoadError(j);
+  }
+  {
+    Json j = ReferenceProblem();
+    j["plant"]["params"]["rear"]["tyre_stiffness_N_per_m"] = -1;
+    EXPECT_NE(testing::LoadError(j).find("/plant/params/rear/tyre_stiffness_N_per_m = -1: must be > 0"),
+              std::string::npos) << testing::LoadError(j);
+  }
+}
+
+TEST(BalancedMatrixExponential, MatchesTheClosedFormOfABadlyScaledRotation) {
+  // M = [0 a; -b 0] with a b = 1: e^M = [cos 1, a sin 1; -b sin 1, cos 1]. With a = 1e-5 the
+  // unbalanced Pade errs relative to |M| = 1e5 in every entry.
+  const double a = 1e-5, b = 1e5;
+  Eigen::MatrixXd M(2, 2);
+  M << 0, a, -b, 0;
+  Eigen::MatrixXd E;
+  BalancedMatrixExponential(M, E);
+  EXPECT_LT(std::abs(E(0, 0) - std::cos(1.0)), 1e-15);
+  EXPECT_LT(std::abs(E(1, 1) - std::cos(1.0)), 1e-15);
+  EXPECT_LT(std::abs(E(0, 1) / (a * std::sin(1.0)) - 1), 1e-14);
+  EXPECT_LT(std::abs(E(1, 0) / (-b * std::sin(1.0)) - 1), 1e-14);
+  Eigen::VectorXd d;
+  BalancingScale(M, &d);
+  EXPECT_NE(d(0), d(1));
+  // A balanced matrix is left alone: the result is MatrixExponential's, bit for bit.
+  Eigen::MatrixXd S(2, 2), E1, E2;
+  S << -1, 2, -2, -1;
+  BalancedMatrixExponential(S, E1);
+  MatrixExponential(S, E2);
+  EXPECT_EQ(E1, E2);
+}
+
+}  // namespace
+}  // namespace gaintune
