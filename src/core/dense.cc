@@ -60,6 +60,13 @@ void BalancedMatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out) {
   }
   // B = D^-1 M D (exact: powers of two), e^M = D e^B D^-1.
   const Eigen::MatrixXd B = d.cwiseInverse().asDiagonal() * M * d.asDiagonal();
+  // Worth it only when the norm drops by more than 2^10: below that Pade loses at most about
+  // three digits (2e-13 relative) in the small entries, less than any engine here resolves, and
+  // a well-scaled loop keeps MatrixExponential's result bit for bit.
+  if (M.cwiseAbs().colwise().sum().maxCoeff() <= 1024 * B.cwiseAbs().colwise().sum().maxCoeff()) {
+    out = M.exp();
+    return;
+  }
   out = B.exp();
   out = d.asDiagonal() * out * d.cwiseInverse().asDiagonal();
 }

@@ -319,10 +319,8 @@ DesignResult Evaluator::Evaluate(const std::string& name, const std::string& met
     const Scenario& sc = problem_.scenarios[i];
     EvaluateScenario(K, sc, options, &d.scenarios[i]);
     if (!options.keep_trajectories) d.scenarios[i].trajectory = sim::Trajectory{};
-    // No Lyapunov solution with a delayed channel (a half car's rear road): its spectrum is not
-    // rational.
     if (options.stationary && sc.random_road && d.poles.stable && !problem_.plant.is_discrete() &&
-        sc.channel.kind == sim::ChannelKind::kDisturbance && !sc.delayed) {
+        sc.channel.kind == sim::ChannelKind::kDisturbance) {
       try {
         d.stationary.push_back(Stationary(K, sc));
       } catch (const std::exception& e) {
@@ -336,14 +334,13 @@ DesignResult Evaluator::Evaluate(const std::string& name, const std::string& met
 StationaryComfort Evaluator::Stationary(const Eigen::MatrixXd& K, const Scenario& sc) const {
   if (!sc.random_road || problem_.plant.is_discrete() || sc.channel.kind != sim::ChannelKind::kDisturbance)
     throw std::invalid_argument("stationary comfort needs an ISO 8608 road scenario on a continuous plant");
-  if (sc.delayed)
-    throw std::invalid_argument("stationary comfort has no wheelbase delay: scenario " + sc.name + " also drives " +
-                                sc.delayed->channel_name + " delayed");
   const sim::LoopModel L = sim::BuildLoop(problem_.plant, problem_.controller, K, sc.channel);
   Eigen::MatrixXd Acl, Ccl;
   Eigen::VectorXd bcl, dcl;
   L.Linear(&Acl, &bcl, &Ccl, &dcl);
   const int q = problem_.plant.num_outputs();
+  if (sc.delayed && L.seat_acceleration_row >= 0)
+    throw std::invalid_argument("stationary comfort: a delayed road with a seat is not supported");
   StationaryComfort st;
   st.scenario = sc.name;
   st.road_class = sc.random_road->road_class;
@@ -351,9 +348,21 @@ StationaryComfort Evaluator::Stationary(const Eigen::MatrixXd& K, const Scenario
   st.road_velocity_intensity =
       road::RoadVelocityWhiteIntensity(road::RoadClassFromString(st.road_class), st.speed_m_per_s);
   st.output_names = problem_.plant.output_names;
-  const auto r = metrics::StationaryRoadResponse(Acl, bcl, Eigen::VectorXd::Zero(Acl.rows()), Ccl.topRows(q),
-                                                 dcl.head(q), L.d1.head(q), st.road_velocity_intensity,
-                                                 problem_.roles.body_acceleration);
+  metrics::StationaryResult r;
+  if (sc.delayed) {
+    // The rear road: the same loop on its channel (same A and C), the road's velocity W, a
+    // wheelbase later.
+    const sim::LoopModel L2 = sim::BuildLoop(problem_.plant, problem_.controller, K, sc.delayed->channel);
+    Eigen::MatrixXd Acl2, Ccl2;
+    Eigen::VectorXd bcl2, dcl2;
+    L2.Linear(&Acl2, &bcl2, &Ccl2, &dcl2);
+    r = metrics::StationaryDelayedRoadResponse(Acl, bcl, bcl2, Ccl.topRows(q), dcl.head(q), dcl2.head(q), L.d1.head(q),
+                                               L2.d1.head(q), sc.delayed->delay_s, st.road_velocity_intensity,
+                                               problem_.roles.body_acceleration);
+  } else {
+    r = metrics::StationaryRoadResponse(Acl, bcl, Eigen::VectorXd::Zero(Acl.rows()), Ccl.topRows(q), dcl.head(q),
+                                        L.d1.head(q), st.road_velocity_intensity, problem_.roles.body_acceleration);
+  }
   st.output_rms = r.output_rms;
   st.weighted_rms = r.weighted_rms;
   st.relative_residual = r.relative_residual;

@@ -697,9 +697,6 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
   }
   if (traits.needs_random_road && !sc->random_road)
     n.At("scenario").FailValue(name + " needs an iso8608 scenario");
-  if (traits.needs_random_road && !traits.needs_simulation && sc->delayed)
-    n.At("scenario").FailValue(name + " is a Lyapunov solution, which has no wheelbase delay: on a half car's \"road\" "
-                               "use the simulated comfort_aw, or a scenario on front_road alone");
   switch (traits.role) {
     case MetricRole::kNone: break;
     case MetricRole::kBodyAcceleration:

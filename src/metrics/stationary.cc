@@ -109,6 +109,38 @@ Eigen::MatrixXd Lyapunov(const char* where, const Eigen::MatrixXd& A, const Eige
   return P;
 }
 
+// The loop with the Wk filter driven by row c of its output: [xi; x_f]' = [A 0; B_f c A_f] [..],
+// read by ca = [0 C_f]; *bf = B_f (the filter's input column, for a white part of the row).
+void AppendWk(const Eigen::MatrixXd& A, const Eigen::RowVectorXd& c, Eigen::MatrixXd* Aa, Eigen::RowVectorXd* ca,
+              Eigen::VectorXd* bf) {
+  const LinearFilter wk = WkFilter();
+  const Eigen::Index n = A.rows(), nf = wk.num_states();
+  *Aa = Eigen::MatrixXd::Zero(n + nf, n + nf);
+  Aa->topLeftCorner(n, n) = A;
+  Aa->bottomLeftCorner(nf, n) = wk.B * c;
+  Aa->bottomRightCorner(nf, nf) = wk.A;
+  *ca = Eigen::RowVectorXd::Zero(n + nf);
+  ca->tail(nf) = wk.C.row(0);
+  *bf = wk.B.col(0);
+}
+
+// output_bounded and output_rms from the covariance: unbounded outputs (unbounded(i)) are NaN.
+template <class Unbounded>
+void FillOutputRms(const Eigen::MatrixXd& C, Unbounded unbounded, StationaryResult* result) {
+  const Eigen::Index q = C.rows();
+  result->output_bounded.assign(static_cast<std::size_t>(q), true);
+  result->output_rms.resize(q);
+  for (Eigen::Index i = 0; i < q; ++i) {
+    if (unbounded(i)) {
+      result->output_bounded[static_cast<std::size_t>(i)] = false;
+      result->output_rms[i] = std::numeric_limits<double>::quiet_NaN();
+    } else {
+      const double variance = C.row(i) * result->covariance * C.row(i).transpose();
+      result->output_rms[i] = std::sqrt(std::max(variance, 0.0));
+    }
+  }
+}
+
 }  // namespace
 
 Eigen::MatrixXd SolveContinuousLyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q) {
@@ -161,20 +193,11 @@ StationaryResult StationaryRoadResponse(const Eigen::MatrixXd& A, const Eigen::V
   const Eigen::MatrixXd Q = W * noise_input * noise_input.transpose();
   result.covariance = Lyapunov(where, A, Q, &result.relative_residual);
 
-  result.output_bounded.assign(static_cast<std::size_t>(q), true);
-  result.output_rms.resize(q);
-  for (Eigen::Index i = 0; i < q; ++i) {
+  FillOutputRms(C, [&](Eigen::Index i) {
     const double scale = C.row(i).norm() * s.norm() + std::abs(d[i]);
     const bool follows_road = std::abs(result.dc_gain[i]) > kDcGainRelativeTolerance * scale;
-    const bool white = d_rate[i] != 0.0;
-    if (follows_road || white) {
-      result.output_bounded[static_cast<std::size_t>(i)] = false;
-      result.output_rms[i] = std::numeric_limits<double>::quiet_NaN();
-    } else {
-      const double variance = C.row(i) * result.covariance * C.row(i).transpose();
-      result.output_rms[i] = std::sqrt(std::max(variance, 0.0));
-    }
-  }
+    return follows_road || d_rate[i] != 0.0;  // or white
+  }, &result);
 
   if (acceleration_row >= 0) {
     const Eigen::Index r = acceleration_row;
@@ -187,20 +210,107 @@ StationaryResult StationaryRoadResponse(const Eigen::MatrixXd& A, const Eigen::V
       throw std::invalid_argument(os.str());
     }
     // [xi^; x_f]' = [A 0; B_f C_r A_f] [xi^; x_f] + [b_rate - s; B_f d_rate_r] r'
-    const LinearFilter wk = WkFilter();
-    const Eigen::Index nf = wk.num_states();
-    Eigen::MatrixXd Aa = Eigen::MatrixXd::Zero(n + nf, n + nf);
-    Aa.topLeftCorner(n, n) = A;
-    Aa.bottomLeftCorner(nf, n) = wk.B * C.row(r);
-    Aa.bottomRightCorner(nf, nf) = wk.A;
-    Eigen::VectorXd ba(n + nf);
-    ba << noise_input, wk.B.col(0) * d_rate[r];
-    Eigen::RowVectorXd ca = Eigen::RowVectorXd::Zero(n + nf);
-    ca.tail(nf) = wk.C.row(0);
+    Eigen::MatrixXd Aa;
+    Eigen::RowVectorXd ca;
+    Eigen::VectorXd bf;
+    AppendWk(A, C.row(r), &Aa, &ca, &bf);
+    Eigen::VectorXd ba(Aa.rows());
+    ba << noise_input, bf * d_rate[r];
     double residual = 0.0;
     const Eigen::MatrixXd Pa = Lyapunov(where, Aa, W * ba * ba.transpose(), &residual);
     result.relative_residual = std::max(result.relative_residual, residual);
     const double variance = ca * Pa * ca.transpose();
+    result.weighted_rms = std::sqrt(std::max(variance, 0.0));
+  }
+  return result;
+}
+
+StationaryResult StationaryDelayedRoadResponse(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
+                                               const Eigen::VectorXd& b2, const Eigen::MatrixXd& C,
+                                               const Eigen::VectorXd& d, const Eigen::VectorXd& d2,
+                                               const Eigen::VectorXd& d_rate, const Eigen::VectorXd& d2_rate,
+                                               double tau, double W, int acceleration_row) {
+  const char* where = "StationaryDelayedRoadResponse";
+  const Eigen::Index n = A.rows(), q = C.rows();
+  CheckSize(where, "A", A.rows(), A.cols(), n, n);
+  if (n == 0) throw std::invalid_argument(std::string(where) + ": A is empty, must be n x n, n >= 1");
+  CheckSize(where, "b", b.rows(), 1, n, 1);
+  CheckSize(where, "b2", b2.rows(), 1, n, 1);
+  CheckSize(where, "C", C.rows(), C.cols(), q, n);
+  for (const auto& [name, v] : {std::pair<const char*, const Eigen::VectorXd*>{"d", &d}, {"d2", &d2},
+                                {"d_rate", &d_rate}, {"d2_rate", &d2_rate}})
+    CheckSize(where, name, v->rows(), 1, q, 1);
+  CheckFinite(where, "A", A);
+  CheckFinite(where, "b", b);
+  CheckFinite(where, "b2", b2);
+  CheckFinite(where, "C", C);
+  CheckFinite(where, "d", d);
+  CheckFinite(where, "d2", d2);
+  CheckFinite(where, "d_rate", d_rate);
+  CheckFinite(where, "d2_rate", d2_rate);
+  if (!std::isfinite(W) || W < 0.0 || !std::isfinite(tau) || tau < 0.0) {
+    std::ostringstream os;
+    os << where << ": W = " << W << " and tau = " << tau << " must be finite and >= 0";
+    throw std::invalid_argument(os.str());
+  }
+  if (acceleration_row < -1 || acceleration_row >= q) {
+    std::ostringstream os;
+    os << where << ": acceleration_row = " << acceleration_row << " must be -1 or in [0, " << q << ")";
+    throw std::invalid_argument(os.str());
+  }
+  CheckHurwitz(where, Eigenvalues(A));
+
+  StationaryResult result;
+  const Eigen::PartialPivLU<Eigen::MatrixXd> lu(A);
+  auto static_gain = [&](const Eigen::VectorXd& v) {
+    Eigen::VectorXd s = lu.solve(-v);
+    s += lu.solve(-v - A * s);
+    return s;
+  };
+  const Eigen::VectorXd s1 = static_gain(b), s2 = static_gain(b2);
+  result.static_gain = s1 + s2;
+  const Eigen::VectorXd g1 = C * s1 + d, g2 = C * s2 + d2;
+  result.dc_gain = g1 + g2;
+
+  // cov of X(t) + X2(t - tau) for x' = Aa x + n w (X) and + n2 w (X2), one white w.
+  auto delayed_sum_covariance = [&](const Eigen::MatrixXd& Aa, const Eigen::VectorXd& n1, const Eigen::VectorXd& n2) {
+    const Eigen::Index m = Aa.rows();
+    Eigen::MatrixXd AJ = Eigen::MatrixXd::Zero(2 * m, 2 * m);
+    AJ.topLeftCorner(m, m) = Aa;
+    AJ.bottomRightCorner(m, m) = Aa;
+    Eigen::VectorXd nJ(2 * m);
+    nJ << n1, n2;
+    double residual = 0.0;
+    const Eigen::MatrixXd PJ = Lyapunov(where, AJ, W * nJ * nJ.transpose(), &residual);
+    result.relative_residual = std::max(result.relative_residual, residual);
+    Eigen::MatrixXd E;
+    BalancedMatrixExponential(Aa * tau, E);
+    const Eigen::MatrixXd cross = E * PJ.topRightCorner(m, m);
+    return Eigen::MatrixXd(PJ.topLeftCorner(m, m) + PJ.bottomRightCorner(m, m) + cross + cross.transpose());
+  };
+  result.covariance = delayed_sum_covariance(A, -s1, -s2);
+
+  auto follows = [&](Eigen::Index i) {
+    const double scale = C.row(i).norm() * (s1.norm() + s2.norm()) + std::abs(d[i]) + std::abs(d2[i]);
+    return std::abs(g1[i]) > kDcGainRelativeTolerance * scale || std::abs(g2[i]) > kDcGainRelativeTolerance * scale;
+  };
+  FillOutputRms(C, [&](Eigen::Index i) { return follows(i) || d_rate[i] != 0.0 || d2_rate[i] != 0.0; }, &result);
+  if (acceleration_row >= 0) {
+    const Eigen::Index r = acceleration_row;
+    if (follows(r)) {
+      std::ostringstream os;
+      os << where << ": acceleration_row = " << acceleration_row << " has DC gains " << g1[r] << " and " << g2[r]
+         << " from the road heights, must be 0 (an acceleration does not follow the road)";
+      throw std::invalid_argument(os.str());
+    }
+    Eigen::MatrixXd Aa;
+    Eigen::RowVectorXd ca;
+    Eigen::VectorXd bf;
+    AppendWk(A, C.row(r), &Aa, &ca, &bf);
+    Eigen::VectorXd a1(Aa.rows()), a2(Aa.rows());
+    a1 << -s1, bf * d_rate[r];
+    a2 << -s2, bf * d2_rate[r];
+    const double variance = ca * delayed_sum_covariance(Aa, a1, a2) * ca.transpose();
     result.weighted_rms = std::sqrt(std::max(variance, 0.0));
   }
   return result;

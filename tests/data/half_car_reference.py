@@ -11,12 +11,20 @@ A_i is the actuator force: the command u = -K z_c through a first-order lag A_i'
 (tau = None: A_i = u_i). z_c = [z, z', theta, theta', y_f, y_f', y_r, y_r', int y_f, int y_r] with
 y_i = zb_i - zw_i. The rear road is the front's delayed by (a + b) / v.
 
+Also the stationary heave a_w on an ISO 8608 class C road at 8 km/h by frequency-domain
+integration (the rear tyre on the front's track, delayed), and the same without the delay.
+
 Run with the Debian python3-scipy:  /usr/bin/python3 half_car_reference.py > half_car_reference.json
 """
 import json
 
 import numpy as np
+from scipy import integrate
 from scipy.integrate import solve_ivp
+import math
+import sys, os
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import comfort_reference as cr  # the ISO 2631-1 Wk polynomials
 from scipy import signal
 
 P = dict(M=1967.0, I=2283.0, a=1.449, b=0.801, v=8 / 3.6,
@@ -98,6 +106,56 @@ def open_loop():
     return A
 
 
+def closed_loop(K, tau):
+    """A_cl and the road columns (height b, rate b1) of each tyre, by finite differences of rhs
+    (exact: rhs is linear), and the heave acceleration row c (z'' is linear in the state)."""
+    n = 12 if tau else 10
+    A = np.zeros((n, n))
+    zero = lambda t: (0.0, 0.0, 0.0, 0.0)
+    for j in range(n):
+        e = np.zeros(n); e[j] = 1
+        A[:, j] = rhs(0.0, e, K, tau, zero)[0]
+    cols = {}
+    for name, road in (('bf', (1.0, 0.0, 0.0, 0.0)), ('b1f', (0.0, 1.0, 0.0, 0.0)),
+                       ('br', (0.0, 0.0, 1.0, 0.0)), ('b1r', (0.0, 0.0, 0.0, 1.0))):
+        cols[name] = rhs(0.0, np.zeros(n), K, tau, lambda t, r=road: r)[0]
+    return A, cols
+
+
+def stationary(K, tau, delay):
+    """ISO 2631-1 Wk-weighted heave a_w at the centre of gravity on an ISO 8608 class C road at
+    8 km/h (white road velocity, two-sided intensity W = 2 pi^2 n0^2 Gd(n0) v), both tyres on one
+    track, the rear `delay` s later: a_w^2 = 2 W int_0^inf |Wk(f) (H_f(f) + e^(-i w delay) H_r(f)) / (i w)|^2 df,
+    H the heave acceleration per metre of road height, solved per frequency."""
+    A, cols = closed_loop(K, tau)
+    c = A[1]  # z'' row
+    n0, gd0, v = 0.1, 256e-6, P['v']
+    W = 2.0 * math.pi ** 2 * n0 ** 2 * gd0 * v
+    I = np.eye(A.shape[0])
+
+    def g(f, weighted=True):
+        if f == 0.0:
+            return 0.0
+        s = 2j * math.pi * f
+        x = np.linalg.solve(s * I - A, (cols['bf'] + s * cols['b1f']) + np.exp(-s * delay) * (cols['br'] + s * cols['b1r']))
+        a = c @ x / s  # per unit road velocity
+        return abs(a * (cr.wk(f) if weighted else 1.0)) ** 2
+
+    # The delay makes the integrand oscillate with period 1 / delay in f: pieces of 0.25 Hz up to
+    # 50 Hz, of 1 Hz up to 2 kHz, then the power-law tail (as seat_reference.py).
+    edges = [0.25 * k for k in range(201)] + [50.0 + k for k in range(1, 1951)]
+    out = {}
+    for key, weighted in (('aw', True), ('accel_rms', False)):
+        total = sum(integrate.quad(lambda f: g(f, weighted), a, b, epsabs=0.0, epsrel=1e-11, limit=200)[0]
+                    for a, b in zip(edges[:-1], edges[1:]))
+        f1, f2 = 2000.0, 4000.0
+        p = math.log(g(f1, weighted) / g(f2, weighted)) / math.log(f2 / f1) / 2.0
+        total += g(f1, weighted) * f1 / (2 * p - 1)
+        out[key] = math.sqrt(2.0 * W * total)
+    out['W'] = W
+    return out
+
+
 def main():
     A = open_loop()
     poles = np.linalg.eigvals(A)
@@ -108,6 +166,8 @@ def main():
         'open_loop_poles': [[z.real, z.imag] for z in poles],
         'kerb_lag': simulate(K, TAU),
         'kerb_ideal': simulate(K, None),
+        'stationary_lag': stationary(K, TAU, (P['a'] + P['b']) / P['v']),
+        'stationary_lag_no_delay': stationary(K, TAU, 0.0),
     }
     print(json.dumps(out, indent=1))
 

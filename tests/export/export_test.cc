@@ -10,6 +10,7 @@
 #include <fstream>
 #include <regex>
 
+#include "gaintune/core/evaluation.h"
 #include "gaintune/core/version.h"
 #include "gaintune/design/lqr.h"
 #include "gaintune/export/c_codegen.h"
@@ -291,6 +292,48 @@ TEST(Export, SampledLoopHasTheActuatorLagAndTheSeat) {
   const int fo = pr.plant.OutputIndex("control_force");
   const int k = 5;  // 5 ms in: the force is still rising towards the command
   EXPECT_GT(std::abs(e.tr.Y_fine(fo, k * 10) - e.tr.U_fine(0, k * 10)), 1e-3 * std::abs(e.tr.U_fine(0, k * 10)));
+}
+
+// The half car (two actuators, the rear road a wheelbase later): the sampled loop drives the
+// rear road too, the check compares like with like, and the MIMO C harness agrees with the C++
+// step (tests/data/half_car_problem.json, the reference gain with the 1/30 s lags).
+TEST(Export, HalfCarSampledLoopHasTheRearRoad) {
+  const Problem pr = io::ParseProblem(testing::ReadJson("tests/data/half_car_problem.json").dump(), ".");
+  const Eigen::MatrixXd K = pr.designs[0].K;
+  const Exported e = Export(pr, "reference", K, 1e-3, ObserverKind::kNone, FixedPointFormat::kNone);
+  EXPECT_TRUE(e.check.ok()) << ::testing::PrintToString(e.check.warnings);
+  ASSERT_GE(e.check.metrics.size(), 2u);
+  // Within 3 %: the peak forces of this stiff gain feel the 1 ms hold most (1.9 % front).
+  for (const auto& m : e.check.metrics)
+    if (std::isfinite(m.continuous) && std::abs(m.continuous) >= 0.01)
+      EXPECT_LT(std::abs(m.sampled - m.continuous) / std::abs(m.continuous), 0.03) << m.name;
+  // Sample by sample against the continuous loop, on the rear deflection after the rear tyre's
+  // kerb (1.0125 s): within 1 % of its peak (the zero-order hold of a 1 ms controller).
+  Evaluator ev(pr);
+  EvaluationOptions o;
+  o.keep_trajectories = true;
+  o.stationary = false;
+  ScenarioResult r;
+  ev.EvaluateScenario(K, pr.scenarios[0], o, &r);
+  const int yr = pr.plant.OutputIndex("rear_suspension_deflection");
+  const int row = r.trajectory.RowIndex(yr);
+  ASSERT_GE(row, 0);
+  const double peak = r.outputs[yr].peak;
+  ASSERT_GT(peak, 0.01);
+  int checked = 0;
+  for (int k = 0; k < e.tr.t_fine.size(); k += 10) {
+    const double t = e.tr.t_fine(k);
+    if (t < 1.0 || t > 3.0) continue;
+    const int j = static_cast<int>(std::lround(t / 1e-3));
+    EXPECT_NEAR(e.tr.Y_fine(yr, k), r.trajectory.Y(row, j), 0.01 * peak) << t;
+    ++checked;
+  }
+  EXPECT_GT(checked, 100);
+  if (!HaveGcc()) GTEST_SKIP() << "gcc not found";
+  const fs::path dir = Temp("half_car");
+  Write(dir, e.fw);
+  const std::string out = CompileAndRun(dir, e.fw.prefix);
+  EXPECT_LE(Field(out, "double", "max_rel_error"), kDoubleTol) << out;
 }
 
 TEST(Export, FiftyMillisecondsWarnsForTheTyreMode) {

@@ -14,6 +14,7 @@
 #include "gaintune/core/dense.h"
 #include "gaintune/core/evaluation.h"
 #include "gaintune/io/problem_file.h"
+#include "gaintune/metrics/stationary.h"
 #include "gaintune/plant/half_car.h"
 #include "test_util.h"
 
@@ -111,6 +112,47 @@ TEST(HalfCar, KerbOnBothTyresMatchesRadauCvode) { CheckKerb(false, sim::Engine::
 TEST(HalfCar, KerbWithActuatorLagsMatchesRadauExact) { CheckKerb(true, sim::Engine::kExact, 1e-8); }
 TEST(HalfCar, KerbWithActuatorLagsMatchesRadauCvode) { CheckKerb(true, sim::Engine::kCvode, 1e-7); }
 
+// The stationary heave a_w on an ISO 8608 class C road at 8 km/h, both tyres on one track, the
+// rear a wheelbase later (Lyapunov of the doubled loop and e^(A tau)) against frequency-domain
+// integration of |Wk (H_f + e^(-i w tau) H_r) / (i w)|^2; and without the delay.
+TEST(HalfCar, StationaryComfortWithTheWheelbaseDelayMatchesFrequencyIntegration) {
+  const Json ref = testing::ReadJson("tests/data/half_car_reference.json");
+  Json j = ReferenceProblem();
+  j["scenarios"].push_back({{"name", "field"}, {"input", {{"type", "iso8608"}, {"class", "C"}, {"speed_kmh", 8}}}});
+  const Problem p = io::ParseProblem(j.dump(), ".");
+  const Scenario& field = p.scenarios.back();
+  ASSERT_TRUE(field.delayed.has_value());
+  Evaluator ev(p);
+  const StationaryComfort st = ev.Stationary(p.designs[0].K, field);
+  EXPECT_LT(testing::RelDiff(st.road_velocity_intensity, ref.at("stationary_lag").at("W")), 1e-12);
+  ASSERT_TRUE(st.weighted_rms.has_value());
+  EXPECT_LT(testing::RelDiff(*st.weighted_rms, ref.at("stationary_lag").at("aw")), 1e-8) << *st.weighted_rms;
+  const int acc = p.plant.OutputIndex("body_acceleration");
+  EXPECT_LT(testing::RelDiff(st.output_rms(acc), ref.at("stationary_lag").at("accel_rms")), 1e-5) << st.output_rms(acc);
+  // Heights that follow the road (or the two roads' difference, pitch) are not bounded here.
+  EXPECT_TRUE(std::isnan(st.output_rms(p.plant.OutputIndex("body_displacement"))));
+  EXPECT_TRUE(std::isnan(st.output_rms(p.plant.OutputIndex("pitch_angle"))));
+  EXPECT_GT(st.output_rms(p.plant.OutputIndex("front_suspension_deflection")), 0);
+  // tau = 0: the frequency integral without the delay, and the single-road solution of b + b2.
+  const sim::LoopModel L = sim::BuildLoop(p.plant, p.controller, p.designs[0].K, field.channel);
+  const sim::LoopModel L2 = sim::BuildLoop(p.plant, p.controller, p.designs[0].K, field.delayed->channel);
+  Eigen::MatrixXd A, C, A2, C2;
+  Eigen::VectorXd b, d, b2, d2;
+  L.Linear(&A, &b, &C, &d);
+  L2.Linear(&A2, &b2, &C2, &d2);
+  ASSERT_EQ(A, A2);
+  const int q = p.plant.num_outputs();
+  const auto none = metrics::StationaryDelayedRoadResponse(A, b, b2, C.topRows(q), d.head(q), d2.head(q), L.d1.head(q),
+                                                           L2.d1.head(q), 0.0, st.road_velocity_intensity, acc);
+  EXPECT_LT(testing::RelDiff(*none.weighted_rms, ref.at("stationary_lag_no_delay").at("aw")), 1e-8);
+  const auto one = metrics::StationaryRoadResponse(A, b + b2, Eigen::VectorXd::Zero(b.size()), C.topRows(q),
+                                                   d.head(q) + d2.head(q), L.d1.head(q) + L2.d1.head(q),
+                                                   st.road_velocity_intensity, acc);
+  EXPECT_LT(testing::RelDiff(*none.weighted_rms, *one.weighted_rms), 1e-10);
+  // The delay matters: 0.46 against 0.61 m/s^2.
+  EXPECT_GT(*none.weighted_rms - *st.weighted_rms, 0.1);
+}
+
 TEST(HalfCar, TheLoaderStatesItsRules) {
   {
     Json j = ReferenceProblem();
@@ -130,12 +172,7 @@ TEST(HalfCar, TheLoaderStatesItsRules) {
   {
     Json j = ReferenceProblem();
     j["scenarios"].push_back({{"name", "field"}, {"input", {{"type", "iso8608"}, {"class", "C"}, {"speed_kmh", 10}}}});
-    j["requirements"] = {{"objective", Json::array({{{"metric", "stationary_comfort_aw"}, {"scenario", "field"}}})}};
-    EXPECT_NE(testing::LoadError(j).find("/requirements/objective/0/scenario = \"field\": stationary_comfort_aw is a "
-                                         "Lyapunov solution, which has no wheelbase delay"),
-              std::string::npos) << testing::LoadError(j);
     // The ISO 8608 road's own speed sets its delay: 2.25 m at 10 km/h.
-    j.erase("requirements");
     const Problem p = io::ParseProblem(j.dump(), ".");
     EXPECT_NEAR(p.scenarios[2].delayed->delay_s, 2.25 / (10 / 3.6), 1e-15);
   }
@@ -170,12 +207,15 @@ TEST(BalancedMatrixExponential, MatchesTheClosedFormOfABadlyScaledRotation) {
   Eigen::VectorXd d;
   BalancingScale(M, &d);
   EXPECT_NE(d(0), d(1));
-  // A balanced matrix is left alone: the result is MatrixExponential's, bit for bit.
-  Eigen::MatrixXd S(2, 2), E1, E2;
-  S << -1, 2, -2, -1;
-  BalancedMatrixExponential(S, E1);
-  MatrixExponential(S, E2);
-  EXPECT_EQ(E1, E2);
+  // A balanced matrix, or one that balancing improves only a little, is left alone: the result
+  // is MatrixExponential's, bit for bit.
+  for (const double scale : {1.0, 30.0}) {
+    Eigen::MatrixXd S(2, 2), E1, E2;
+    S << -1, 2 / scale, -2 * scale, -1;
+    BalancedMatrixExponential(S, E1);
+    MatrixExponential(S, E2);
+    EXPECT_EQ(E1, E2) << scale;
+  }
 }
 
 }  // namespace

@@ -24,8 +24,9 @@ void MatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out);
 // (powers of two, so the scaling itself rounds nothing; BalancingScale writes D's diagonal):
 // e^M = D e^(D^-1 M D) D^-1. Pade with scaling and squaring errs relative to the norm of its
 // argument, so a loop whose entries span many decades (an actuator lag: K / tau ~ 1e7 N/(m s)
-// next to 1 / M ~ 1e-3) loses the small states' digits without it. A balanced M (D = I) gives
-// exactly MatrixExponential(M).
+// next to 1 / M ~ 1e-3) loses the small states' digits without it. When balancing reduces the
+// 1-norm by 2^10 or less (a quarter car without a lag: 8 to 120), or M is balanced (D = I), the
+// result is exactly MatrixExponential(M).
 void BalancingScale(const Eigen::MatrixXd& M, Eigen::VectorXd* d);
 void BalancedMatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out);
 

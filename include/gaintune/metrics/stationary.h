@@ -63,6 +63,23 @@ StationaryResult StationaryRoadResponse(const Eigen::MatrixXd& A, const Eigen::V
                                         const Eigen::VectorXd& d, const Eigen::VectorXd& d_rate,
                                         double W, int acceleration_row = -1);
 
+// Two roads, the second the first delayed by tau >= 0 (a half car's rear tyre on the front's
+// track): xi' = A xi + b r(t) + b2 r(t - tau),  Y = C xi + d r + d2 r(t - tau) + d_rate r' +
+// d2_rate r'(t - tau), r' white as above. With s = -A^-1 b, s2 = -A^-1 b2 and xi^ = xi - s r -
+// s2 r(t - tau), xi^(t) = X(t) + X2(t - tau), where X and X2 answer the same white noise through
+// -s and -s2. Their joint covariance [P P12; P12' P2] solves one Lyapunov equation of the doubled
+// system, and E[X(t) X2(t - tau)'] = e^(A tau) P12, so
+//   cov(xi^) = P + P2 + e^(A tau) P12 + (e^(A tau) P12)'.
+// The Wk-weighted row likewise on the loop with the filter appended. An output is bounded when it
+// follows neither road's height (g = C s + d = 0 and g2 = C s2 + d2 = 0) and has no white part;
+// pitch, which follows their difference, is left out (NaN) although its variance is finite. With
+// tau = 0 this is StationaryRoadResponse with b + b2, d + d2, d_rate + d2_rate.
+StationaryResult StationaryDelayedRoadResponse(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
+                                               const Eigen::VectorXd& b2, const Eigen::MatrixXd& C,
+                                               const Eigen::VectorXd& d, const Eigen::VectorXd& d2,
+                                               const Eigen::VectorXd& d_rate, const Eigen::VectorXd& d2_rate,
+                                               double tau, double W, int acceleration_row = -1);
+
 // The same with b_rate = 0 and d_rate = 0 (no tyre damper).
 StationaryResult StationaryRoadResponse(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
                                         const Eigen::MatrixXd& C, const Eigen::VectorXd& d,
