@@ -105,16 +105,25 @@ OutputFiles WriteRunOutputs(const Problem& pr, const std::vector<DesignResult>& 
     }
   // Plots: y, xs, u, body acceleration per scenario, every design overlaid.
   auto row_of = [&](const std::string& name) { return pr.plant.OutputIndex(name); };
-  struct Want { const char* label; int row; bool control; };
+  struct Want { std::string label; int row; bool control; };  // control: row is the actuator
   std::vector<Want> want;
-  if (pr.roles.suspension_deflection >= 0) want.push_back({"suspension deflection y [m]", pr.roles.suspension_deflection, false});
-  if (row_of("body_displacement") >= 0) want.push_back({"body displacement xs [m]", row_of("body_displacement"), false});
-  want.push_back({"actuator force u [N]", -1, true});
+  if (pr.roles.rear_suspension_deflection >= 0) {
+    // A half car: both axles' deflections and the pitch.
+    want.push_back({"front suspension deflection y_f [m]", pr.roles.suspension_deflection, false});
+    want.push_back({"rear suspension deflection y_r [m]", pr.roles.rear_suspension_deflection, false});
+    if (row_of("pitch_angle") >= 0) want.push_back({"pitch angle [rad]", row_of("pitch_angle"), false});
+  } else {
+    if (pr.roles.suspension_deflection >= 0) want.push_back({"suspension deflection y [m]", pr.roles.suspension_deflection, false});
+    if (row_of("body_displacement") >= 0) want.push_back({"body displacement xs [m]", row_of("body_displacement"), false});
+  }
+  if (pr.plant.num_inputs() == 1) want.push_back({"actuator force u [N]", 0, true});
+  else
+    for (int i = 0; i < pr.plant.num_inputs(); ++i) want.push_back({pr.plant.input_names[i] + " [N]", i, true});
   if (pr.roles.body_acceleration >= 0) want.push_back({"body acceleration [m/s^2]", pr.roles.body_acceleration, false});
   if (want.size() < 4)
     for (int i = 0; i < pr.plant.num_outputs() && want.size() < 4; ++i)
       if (i != pr.roles.suspension_deflection && i != pr.roles.body_acceleration)
-        want.push_back({pr.plant.output_names[i].c_str(), i, false});
+        want.push_back({pr.plant.output_names[i], i, false});
   if (!PlottingAvailable()) {
     files.warnings.push_back("gnuplot with pngcairo not found (apt-get install -y gnuplot-nox): no plots written");
     return files;
@@ -139,7 +148,8 @@ OutputFiles WriteRunOutputs(const Problem& pr, const std::vector<DesignResult>& 
         Curve c;
         c.label = d.name;
         c.x = tr.t;
-        c.y = w.control ? Eigen::VectorXd(tr.U.row(0).transpose()) : Eigen::VectorXd(tr.Y.row(w.row).transpose());
+        if (w.control && w.row >= tr.U.rows()) continue;
+        c.y = w.control ? Eigen::VectorXd(tr.U.row(w.row).transpose()) : Eigen::VectorXd(tr.Y.row(w.row).transpose());
         p.curves.push_back(std::move(c));
       }
       if (!p.curves.empty()) panels.push_back(std::move(p));
