@@ -22,6 +22,10 @@ void AddValidateCommand(CLI::App& app, std::vector<Command>& commands) {
               << "), " << pr.controller.num_integrators()
               << " integrator(s), " << pr.scenarios.size() << " scenario(s), " << pr.designs.size()
               << " design(s).\n";
+    for (const auto& sc : pr.scenarios)
+      if (sc.delayed)
+        std::cout << "  scenario " << sc.name << ": its input on front_road, and on " << sc.delayed->channel_name << " "
+                  << sc.delayed->delay_s << " s later\n";
     return kExitOk;
   }});
 }
