@@ -1121,6 +1121,12 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
         dc.channel = {sim::ChannelKind::kDisturbance, P.DisturbanceIndex("rear_road")};
         dc.channel_name = "rear_road";
         dc.delay_s = pr.half_car->wheelbase_m() / v;
+        if (!std::isfinite(dc.delay_s)) {
+          std::ostringstream os;
+          os << "the rear road's delay (a + b) / v = " << pr.half_car->wheelbase_m() << " m / " << v
+             << " m/s is not finite: the travel speed must be larger";
+          s.Fail(os.str());
+        }
         dc.input = road::Delayed(out.input, dc.delay_s);
         out.delayed = std::move(dc);
       }

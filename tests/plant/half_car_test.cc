@@ -159,6 +159,11 @@ TEST(HalfCar, TheLoaderStatesItsRules) {
     j["plant"]["params"].erase("travel_speed_kmh");
     EXPECT_NE(testing::LoadError(j).find("/scenarios/0: a half-car scenario on the channel \"road\" needs the travel speed"),
               std::string::npos) << testing::LoadError(j);
+    // A speed so small that the delay overflows is refused at its scenario, not later.
+    Json tiny = ReferenceProblem();
+    tiny["plant"]["params"]["travel_speed_kmh"] = 1e-320;
+    EXPECT_NE(testing::LoadError(tiny).find("/scenarios/0: the rear road's delay (a + b) / v = 2.25 m / "),
+              std::string::npos) << testing::LoadError(tiny);
     // Without a road scenario it needs no speed.
     j["scenarios"] = Json::array({j["scenarios"][1]});
     EXPECT_EQ(testing::LoadError(j), "");
