@@ -339,8 +339,6 @@ StationaryComfort Evaluator::Stationary(const Eigen::MatrixXd& K, const Scenario
   Eigen::VectorXd bcl, dcl;
   L.Linear(&Acl, &bcl, &Ccl, &dcl);
   const int q = problem_.plant.num_outputs();
-  if (sc.delayed && L.seat_acceleration_row >= 0)
-    throw std::invalid_argument("stationary comfort: a delayed road with a seat is not supported");
   StationaryComfort st;
   st.scenario = sc.name;
   st.road_class = sc.random_road->road_class;
@@ -348,33 +346,34 @@ StationaryComfort Evaluator::Stationary(const Eigen::MatrixXd& K, const Scenario
   st.road_velocity_intensity =
       road::RoadVelocityWhiteIntensity(road::RoadClassFromString(st.road_class), st.speed_m_per_s);
   st.output_names = problem_.plant.output_names;
-  metrics::StationaryResult r;
+  // The rear road of a half car: the same loop on its channel (same A and C), the road's
+  // velocity W, a wheelbase later.
+  std::optional<sim::LoopModel> L2;
+  Eigen::VectorXd bcl2, dcl2;
   if (sc.delayed) {
-    // The rear road: the same loop on its channel (same A and C), the road's velocity W, a
-    // wheelbase later.
-    const sim::LoopModel L2 = sim::BuildLoop(problem_.plant, problem_.controller, K, sc.delayed->channel);
+    L2 = sim::BuildLoop(problem_.plant, problem_.controller, K, sc.delayed->channel);
     Eigen::MatrixXd Acl2, Ccl2;
-    Eigen::VectorXd bcl2, dcl2;
-    L2.Linear(&Acl2, &bcl2, &Ccl2, &dcl2);
-    r = metrics::StationaryDelayedRoadResponse(Acl, bcl, bcl2, Ccl.topRows(q), dcl.head(q), dcl2.head(q), L.d1.head(q),
-                                               L2.d1.head(q), sc.delayed->delay_s, st.road_velocity_intensity,
-                                               problem_.roles.body_acceleration);
-  } else {
-    r = metrics::StationaryRoadResponse(Acl, bcl, Eigen::VectorXd::Zero(Acl.rows()), Ccl.topRows(q), dcl.head(q),
-                                        L.d1.head(q), st.road_velocity_intensity, problem_.roles.body_acceleration);
+    L2->Linear(&Acl2, &bcl2, &Ccl2, &dcl2);
   }
+  // Rows [first, first + count) of the loop; acceleration_row within them or -1.
+  auto response = [&](int first, int count, int acceleration_row) {
+    if (L2)
+      return metrics::StationaryDelayedRoadResponse(Acl, bcl, bcl2, Ccl.middleRows(first, count), dcl.segment(first, count),
+                                                    dcl2.segment(first, count), L.d1.segment(first, count),
+                                                    L2->d1.segment(first, count), sc.delayed->delay_s,
+                                                    st.road_velocity_intensity, acceleration_row);
+    return metrics::StationaryRoadResponse(Acl, bcl, Eigen::VectorXd::Zero(Acl.rows()), Ccl.middleRows(first, count),
+                                           dcl.segment(first, count), L.d1.segment(first, count),
+                                           st.road_velocity_intensity, acceleration_row);
+  };
+  const metrics::StationaryResult r = response(0, q, problem_.roles.body_acceleration);
   st.output_rms = r.output_rms;
   st.weighted_rms = r.weighted_rms;
   st.relative_residual = r.relative_residual;
   if (L.seat_acceleration_row >= 0) {
     // The seat's row (no feed-through of the road or its derivative) with its own Wk filter: a
     // second Lyapunov solve, on the loop and Wk.
-    const int sr = L.seat_acceleration_row;
-    Eigen::MatrixXd Cs(1, Ccl.cols());
-    Cs.row(0) = Ccl.row(sr);
-    const auto rs = metrics::StationaryRoadResponse(Acl, bcl, Eigen::VectorXd::Zero(Acl.rows()), Cs,
-                                                    dcl.segment(sr, 1), L.d1.segment(sr, 1),
-                                                    st.road_velocity_intensity, 0);
+    const auto rs = response(L.seat_acceleration_row, 1, 0);
     st.seat_weighted_rms = rs.weighted_rms;
     st.relative_residual = std::max(st.relative_residual, rs.relative_residual);
   }

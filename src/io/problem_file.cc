@@ -112,7 +112,7 @@ plant::AxleParams ReadAxle(const JsonNode& axle) {
 plant::HalfCarParams ReadHalfCar(const JsonNode& params) {
   if (!params.is_object()) params.Fail("must be an object, got " + TypeName(params.json()));
   params.ExpectObject({"body_mass_kg", "pitch_inertia_kg_m2", "front_axle_to_cg_m", "rear_axle_to_cg_m", "front",
-                       "rear", "travel_speed_kmh", "gravity_m_per_s2"});
+                       "rear", "travel_speed_kmh", "gravity_m_per_s2", "seat_position_m"});
   plant::HalfCarParams p;
   p.body_mass_kg = params.Positive("body_mass_kg");
   p.pitch_inertia_kg_m2 = params.Positive("pitch_inertia_kg_m2");
@@ -122,6 +122,11 @@ plant::HalfCarParams ReadHalfCar(const JsonNode& params) {
   p.rear = ReadAxle(params.At("rear"));
   if (params.Has("travel_speed_kmh")) p.travel_speed_m_per_s = params.Positive("travel_speed_kmh") / 3.6;
   p.gravity_m_per_s2 = params.Positive("gravity_m_per_s2", 9.80665);
+  if (auto xs = params.Get("seat_position_m")) {
+    p.seat_position_m = xs->Number();
+    if (!(p.seat_position_m > -p.rear_axle_to_cg_m && p.seat_position_m < p.front_axle_to_cg_m))
+      xs->FailValue("must lie between the axles (-rear_axle_to_cg_m < x < front_axle_to_cg_m)");
+  }
   return p;
 }
 
@@ -1007,10 +1012,13 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
     pr.plant = plant::QuarterCarModel(*pr.quarter_car);
     pr.roles = plant::QuarterCarRoles(*pr.quarter_car, pr.plant);
   } else if (pr.plant_type == PlantType::kHalfCar) {
-    pl.ExpectObject({"type", "description", "source", "params"});
+    pl.ExpectObject({"type", "description", "source", "params", "seat"});
     pl.String("description", std::string());
     pl.String("source", std::string());
     pr.half_car = ReadHalfCar(pl.At("params"));
+    if (auto seat = pl.Get("seat")) pr.half_car->seat = ReadSeat(*seat);
+    if (!pr.half_car->seat && pl.At("params").Has("seat_position_m"))
+      pl.At("params").At("seat_position_m").Fail("places a seat: needs /plant/seat");
     pr.plant = plant::HalfCarModel(*pr.half_car);
     pr.roles = plant::HalfCarRoles(*pr.half_car, pr.plant);
   } else {

@@ -38,13 +38,23 @@ void HalfCarParams::Validate() const {
   Require(std::isfinite(travel_speed_m_per_s) && travel_speed_m_per_s >= 0, "travel_speed_m_per_s",
           travel_speed_m_per_s, ">= 0");
   Require(std::isfinite(gravity_m_per_s2) && gravity_m_per_s2 > 0, "gravity_m_per_s2", gravity_m_per_s2, "> 0");
+  Require(std::isfinite(seat_position_m), "seat_position_m", seat_position_m, "finite");
+  if (seat) seat->Validate();
 }
 
+namespace {
+// The seat and driver's mass and its share on the front axle (lever rule about the rear axle).
+double SeatMass(const HalfCarParams& p) { return p.seat ? p.seat->seat_mass_kg + p.seat->driver_mass_kg : 0.0; }
+double SeatFrontShare(const HalfCarParams& p) { return (p.rear_axle_to_cg_m + p.seat_position_m) / p.wheelbase_m(); }
+}  // namespace
+
 double HalfCarParams::front_static_load_N() const {
-  return (body_mass_kg * rear_axle_to_cg_m / wheelbase_m() + front.unsprung_mass_kg) * gravity_m_per_s2;
+  return (body_mass_kg * rear_axle_to_cg_m / wheelbase_m() + front.unsprung_mass_kg +
+          SeatMass(*this) * SeatFrontShare(*this)) * gravity_m_per_s2;
 }
 double HalfCarParams::rear_static_load_N() const {
-  return (body_mass_kg * front_axle_to_cg_m / wheelbase_m() + rear.unsprung_mass_kg) * gravity_m_per_s2;
+  return (body_mass_kg * front_axle_to_cg_m / wheelbase_m() + rear.unsprung_mass_kg +
+          SeatMass(*this) * (1 - SeatFrontShare(*this))) * gravity_m_per_s2;
 }
 
 StateSpace HalfCarModel(const HalfCarParams& p) {
@@ -138,18 +148,37 @@ StateSpace HalfCarModel(const HalfCarParams& p) {
       {"front_control_force", "N", Row8::Zero(), first, none, none},
       {"rear_control_force", "N", Row8::Zero(), second, none, none},
   };
-  const int q = sizeof(rows) / sizeof(rows[0]);
+  std::vector<Row> all(std::begin(rows), std::end(rows));
+  const double xs = p.seat_position_m;
+  if (p.seat) all.push_back({"seat_floor_acceleration", "m/s^2", Aq.row(1) + xs * Aq.row(3), Bq.row(1) + xs * Bq.row(3), none, none});
+  const int q = static_cast<int>(all.size());
   s.C.resize(q, 8);
   s.D.resize(q, 2);
   s.F.resize(q, 2);
   s.F1.resize(q, 2);
   for (int i = 0; i < q; ++i) {
-    s.C.row(i) = rows[i].c * Ti;
-    s.D.row(i) = rows[i].d;
-    s.F.row(i) = rows[i].f;
-    s.F1.row(i) = rows[i].f1;
-    s.output_names.push_back(rows[i].name);
-    s.output_units.push_back(rows[i].unit);
+    s.C.row(i) = all[i].c * Ti;
+    s.D.row(i) = all[i].d;
+    s.F.row(i) = all[i].f;
+    s.F1.row(i) = all[i].f1;
+    s.output_names.push_back(all[i].name);
+    s.output_units.push_back(all[i].unit);
+  }
+  if (p.seat) {
+    // F_seat acts on the body at x_s: heave F / M, pitch x_s F / I; the floor there accelerates
+    // by F (1 / M + x_s^2 / I).
+    SeatAttachment at;
+    at.params = *p.seat;
+    Eigen::Matrix<double, 8, 1> fq = Eigen::Matrix<double, 8, 1>::Zero();
+    fq(1) = 1 / M;
+    fq(3) = xs / I;
+    at.body_force = T * fq;
+    at.body_acceleration = q - 1;
+    at.body_mass_kg = 1 / (1 / M + xs * xs / I);
+    at.output_force = Eigen::VectorXd::Zero(q);
+    at.output_force(s.OutputIndex("body_acceleration")) = 1 / M;
+    at.output_force(s.OutputIndex("pitch_acceleration")) = xs / I;
+    s.seat = at;
   }
   s.Complete();
   return s;

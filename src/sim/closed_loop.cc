@@ -147,8 +147,16 @@ void AddSeat(const plant::StateSpace& plant, const std::vector<int>& integrated_
   A0.topLeftCorner(N0, N0) = L->A0;
   Bu.topRows(N0) = L->Bu;
   A0.block(0, N0, n, 4) = at.body_force * g;
+  // F_seat's share of the other rows it moves (at.output_force), and of their integrators.
+  auto share = [&](int row) -> Eigen::RowVector4d {
+    if (row == acc) return ga;
+    if (at.output_force.size() > row && at.output_force(row) != 0) return at.output_force(row) * g;
+    return Eigen::RowVector4d::Zero();
+  };
+  if (at.output_force.size() != 0 && at.output_force.size() != L->num_plant_outputs)
+    throw std::invalid_argument("BuildLoop: the seat attachment's output_force must have one entry per plant output");
   for (size_t a = 0; a < integrated_rows.size(); ++a)
-    if (integrated_rows[a] == acc) A0.block(n + a, N0, 1, 4) = h * ga;
+    if (integrated_rows[a] == acc || at.output_force.size()) A0.block(n + a, N0, 1, 4) = h * share(integrated_rows[a]);
   // a = C0(acc) xi + ga w + Du(acc) u + d0(acc) s + Dw(acc) (g(v) - v);  w' = A_s w + B_s a.
   A0.block(N0, 0, 4, N0) = f.B * L->C0.row(acc);
   A0.bottomRightCorner(4, 4) = f.A + f.B * ga;
@@ -166,6 +174,8 @@ void AddSeat(const plant::StateSpace& plant, const std::vector<int>& integrated_
   Eigen::MatrixXd C0 = Eigen::MatrixXd::Zero(R0 + 1, N);
   C0.topLeftCorner(R0, N0) = L->C0;
   C0.block(acc, N0, 1, 4) = ga;
+  for (int i = 0; i < at.output_force.size(); ++i)
+    if (i != acc && at.output_force(i) != 0) C0.block(i, N0, 1, 4) = at.output_force(i) * g;
   C0.block(R0, N0, 1, 4) = f.C;
   Eigen::MatrixXd Cu = Eigen::MatrixXd::Zero(m, N);
   Cu.leftCols(N0) = L->Cu;

@@ -12,7 +12,10 @@ A_i is the actuator force: the command u = -K z_c through a first-order lag A_i'
 y_i = zb_i - zw_i. The rear road is the front's delayed by (a + b) / v.
 
 Also the stationary heave a_w on an ISO 8608 class C road at 8 km/h by frequency-domain
-integration (the rear tyre on the front's track, delayed), and the same without the delay.
+integration (the rear tyre on the front's track, delayed), and the same without the delay; and
+with a suspended seat and its driver 0.3 m behind the centre of gravity (SEAT: seat top m_s on k_s,
+c_s, the driver a 5 Hz, 0.475 one-mass model, both absolute coordinates), its force on heave and
+pitch: the kerb's seat-pan and floor accelerations and the stationary seat-pan a_w.
 
 Run with the Debian python3-scipy:  /usr/bin/python3 half_car_reference.py > half_car_reference.json
 """
@@ -48,7 +51,12 @@ def kerb_roads(lo, hi):
     return lambda t: (val(t), sf, val(t - delay), sr)
 
 
-def rhs(t, s, K, tau, roads):
+SEAT = dict(m_s=25.0, k_s=8883.0, c_s=471.0, m_d=75.0, f_d=5.0, zeta_d=0.475, x_s=-0.3)
+
+
+def rhs(t, s, K, tau, roads, seat=False):
+    """The state: [z, z', theta, theta', zw_f, zw_f', zw_r, zw_r', int y_f, int y_r], then the two
+    actuator forces (tau), then with `seat` [z_s, z_s', z_d, z_d'] (seat top and driver, absolute)."""
     p = P
     z, zd, th, thd, zwf, zwfd, zwr, zwrd = s[:8]
     rf, rfd, rr, rrd = roads(t)
@@ -61,14 +69,24 @@ def rhs(t, s, K, tau, roads):
     Ff = p['kf'] * (zwf - zbf) + p['cf'] * (zwfd - vbf) + A[0]
     Fr = p['kr'] * (zwr - zbr) + p['cr'] * (zwrd - vbr) + A[1]
     d = np.zeros_like(s)
-    d[0], d[1] = zd, (Ff + Fr) / p['M']
-    d[2], d[3] = thd, (p['a'] * Ff - p['b'] * Fr) / p['I']
+    Fs, xs = 0.0, SEAT['x_s']
+    if seat:
+        zs, zsd, zdr, zdrd = s[-4:]
+        wd = 2 * math.pi * SEAT['f_d']
+        kd, cd = SEAT['m_d'] * wd ** 2, 2 * SEAT['zeta_d'] * SEAT['m_d'] * wd
+        Fs = SEAT['k_s'] * (zs - (z + xs * th)) + SEAT['c_s'] * (zsd - (zd + xs * thd))  # on the body, up
+        Fd = kd * (zdr - zs) + cd * (zdrd - zsd)  # on the seat top, up
+        d[-4], d[-3] = zsd, (-Fs + Fd) / SEAT['m_s']
+        d[-2], d[-1] = zdrd, -Fd / SEAT['m_d']
+    d[0], d[1] = zd, (Ff + Fr + Fs) / p['M']
+    d[2], d[3] = thd, (p['a'] * Ff - p['b'] * Fr + xs * Fs) / p['I']
     d[4], d[5] = zwfd, (-Ff + p['ktf'] * (rf - zwf) + p['ctf'] * (rfd - zwfd)) / p['mf']
     d[6], d[7] = zwrd, (-Fr + p['ktr'] * (rr - zwr) + p['ctr'] * (rrd - zwrd)) / p['mr']
     d[8], d[9] = yf, yr
     if tau:
         d[10:12] = (u - A) / tau
-    outputs = dict(front_suspension_deflection=yf, rear_suspension_deflection=yr, pitch_angle=th,
+    seat_out = dict(seat_acceleration=d[-3], seat_floor_acceleration=d[1] + xs * d[3]) if seat else {}
+    outputs = dict(**seat_out,front_suspension_deflection=yf, rear_suspension_deflection=yr, pitch_angle=th,
                    body_acceleration=d[1], pitch_acceleration=d[3],
                    front_dynamic_tyre_force=p['ktf'] * (rf - zwf) + p['ctf'] * (rfd - zwfd),
                    rear_dynamic_tyre_force=p['ktr'] * (rr - zwr) + p['ctr'] * (rrd - zwrd),
@@ -76,20 +94,20 @@ def rhs(t, s, K, tau, roads):
     return d, outputs
 
 
-def simulate(K, tau, horizon=4.0, step=0.01):
+def simulate(K, tau, horizon=4.0, step=0.01, seat=False):
     delay = (P['a'] + P['b']) / P['v']
     breaks = sorted({0.0, 0.1, delay, delay + 0.1, horizon})
-    s = np.zeros(12 if tau else 10)
+    s = np.zeros((12 if tau else 10) + (4 if seat else 0))
     times = np.round(np.arange(0, horizon + step / 2, step), 10)
     rows = {}
     for t0, t1 in zip(breaks[:-1], breaks[1:]):
         roads = kerb_roads(t0, t1)
-        sol = solve_ivp(lambda t, x: rhs(t, x, K, tau, roads)[0], (t0, t1), s,
+        sol = solve_ivp(lambda t, x: rhs(t, x, K, tau, roads, seat)[0], (t0, t1), s,
                         method='Radau', rtol=1e-12, atol=1e-15, dense_output=True)
         assert sol.success, sol.message
         for t in times:
             if t0 <= t < t1 or (t == horizon and t1 == horizon):
-                rows[float(t)] = rhs(t, sol.sol(t), K, tau, roads)[1]
+                rows[float(t)] = rhs(t, sol.sol(t), K, tau, roads, seat)[1]
         s = sol.y[:, -1]
     ts = sorted(rows)
     return {'t': ts, **{k: [float(rows[t][k]) for t in ts] for k in rows[ts[0]]}}
@@ -106,29 +124,29 @@ def open_loop():
     return A
 
 
-def closed_loop(K, tau):
+def closed_loop(K, tau, seat=False):
     """A_cl and the road columns (height b, rate b1) of each tyre, by finite differences of rhs
     (exact: rhs is linear), and the heave acceleration row c (z'' is linear in the state)."""
-    n = 12 if tau else 10
+    n = (12 if tau else 10) + (4 if seat else 0)
     A = np.zeros((n, n))
     zero = lambda t: (0.0, 0.0, 0.0, 0.0)
     for j in range(n):
         e = np.zeros(n); e[j] = 1
-        A[:, j] = rhs(0.0, e, K, tau, zero)[0]
+        A[:, j] = rhs(0.0, e, K, tau, zero, seat)[0]
     cols = {}
     for name, road in (('bf', (1.0, 0.0, 0.0, 0.0)), ('b1f', (0.0, 1.0, 0.0, 0.0)),
                        ('br', (0.0, 0.0, 1.0, 0.0)), ('b1r', (0.0, 0.0, 0.0, 1.0))):
-        cols[name] = rhs(0.0, np.zeros(n), K, tau, lambda t, r=road: r)[0]
+        cols[name] = rhs(0.0, np.zeros(n), K, tau, lambda t, r=road: r, seat)[0]
     return A, cols
 
 
-def stationary(K, tau, delay):
+def stationary(K, tau, delay, seat=False):
     """ISO 2631-1 Wk-weighted heave a_w at the centre of gravity on an ISO 8608 class C road at
     8 km/h (white road velocity, two-sided intensity W = 2 pi^2 n0^2 Gd(n0) v), both tyres on one
     track, the rear `delay` s later: a_w^2 = 2 W int_0^inf |Wk(f) (H_f(f) + e^(-i w delay) H_r(f)) / (i w)|^2 df,
     H the heave acceleration per metre of road height, solved per frequency."""
-    A, cols = closed_loop(K, tau)
-    c = A[1]  # z'' row
+    A, cols = closed_loop(K, tau, seat)
+    c = A[-3] if seat else A[1]  # the seat top's z_s'' row, or the heave z'' row
     n0, gd0, v = 0.1, 256e-6, P['v']
     W = 2.0 * math.pi ** 2 * n0 ** 2 * gd0 * v
     I = np.eye(A.shape[0])
@@ -168,6 +186,9 @@ def main():
         'kerb_ideal': simulate(K, None),
         'stationary_lag': stationary(K, TAU, (P['a'] + P['b']) / P['v']),
         'stationary_lag_no_delay': stationary(K, TAU, 0.0),
+        'seat': SEAT,
+        'kerb_lag_seat': simulate(K, TAU, seat=True),
+        'stationary_lag_seat': stationary(K, TAU, (P['a'] + P['b']) / P['v'], seat=True),
     }
     print(json.dumps(out, indent=1))
 

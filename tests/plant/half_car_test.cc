@@ -153,6 +153,70 @@ TEST(HalfCar, StationaryComfortWithTheWheelbaseDelayMatchesFrequencyIntegration)
   EXPECT_GT(*none.weighted_rms - *st.weighted_rms, 0.1);
 }
 
+// A seat with its driver 0.3 m behind the centre of gravity: it rides on z'' + x_s theta'' and
+// pushes back on heave and pitch. Every output of the kerb (the seat pan's too) and the
+// stationary seat-pan a_w against the reference's 14 + 4 state model in absolute coordinates.
+Json SeatProblem() {
+  const Json ref = testing::ReadJson("tests/data/half_car_reference.json").at("seat");
+  Json j = ReferenceProblem();
+  j["plant"]["params"]["seat_position_m"] = ref.at("x_s");
+  j["plant"]["seat"] = {{"mass_kg", ref.at("m_s")}, {"stiffness_N_per_m", ref.at("k_s")}, {"damping_Ns_per_m", ref.at("c_s")},
+                        {"driver", {{"mass_kg", ref.at("m_d")}, {"natural_frequency_Hz", ref.at("f_d")},
+                                    {"damping_ratio", ref.at("zeta_d")}}}};
+  return j;
+}
+
+TEST(HalfCar, SeatBehindTheCentreOfGravityMatchesRadau) {
+  const Json ref = testing::ReadJson("tests/data/half_car_reference.json").at("kerb_lag_seat");
+  const Problem p = io::ParseProblem(SeatProblem().dump(), ".");
+  ASSERT_TRUE(p.plant.seat.has_value());
+  // Static loads: the 100 kg of seat and driver shared by the lever rule, (b + x_s) / L in front.
+  const double g = 9.80665, L = 2.25;
+  EXPECT_NEAR(p.roles.static_tyre_load_N, (1967 * 0.801 / L + 90 + 100 * (0.801 - 0.3) / L) * g, 1e-9);
+  EXPECT_NEAR(p.roles.rear_static_tyre_load_N, (1967 * 1.449 / L + 200 + 100 * (1.449 + 0.3) / L) * g, 1e-9);
+  for (const char* engine : {"exact", "cvode"}) {
+    Json j = SeatProblem();
+    j["simulation"]["engine"] = engine;
+    const Problem pe = io::ParseProblem(j.dump(), ".");
+    Evaluator ev(pe);
+    EvaluationOptions o;
+    o.keep_trajectories = true;
+    o.stationary = false;
+    ScenarioResult r;
+    ev.EvaluateScenario(pe.designs[0].K, pe.scenarios[0], o, &r);
+    ASSERT_TRUE(r.status.ok) << r.status.message;
+    const double tol = std::string(engine) == "exact" ? 1e-8 : 1e-7;
+    const auto& t = ref.at("t");
+    int checked = 0;
+    for (const auto& [name, values] : ref.items()) {
+      if (name == "t") continue;
+      const int row = name == "seat_acceleration" ? r.trajectory.RowIndex(r.seat_acceleration_row)
+                                                  : r.trajectory.RowIndex(pe.plant.OutputIndex(name));
+      ASSERT_GE(row, 0) << name;
+      double scale = 0, worst = 0;
+      for (const auto& v : values) scale = std::max(scale, std::abs(v.get<double>()));
+      for (size_t i = 0; i < t.size(); ++i) {
+        const int k = static_cast<int>(std::lround(t[i].get<double>() / 1e-3));
+        worst = std::max(worst, std::abs(r.trajectory.Y(row, k) - values[i].get<double>()));
+      }
+      EXPECT_LT(worst, tol * scale) << name << " on " << engine;
+      ++checked;
+    }
+    EXPECT_EQ(checked, 11);
+  }
+}
+
+TEST(HalfCar, StationarySeatComfortMatchesFrequencyIntegration) {
+  const Json ref = testing::ReadJson("tests/data/half_car_reference.json").at("stationary_lag_seat");
+  Json j = SeatProblem();
+  j["scenarios"].push_back({{"name", "field"}, {"input", {{"type", "iso8608"}, {"class", "C"}, {"speed_kmh", 8}}}});
+  const Problem p = io::ParseProblem(j.dump(), ".");
+  const StationaryComfort st = Evaluator(p).Stationary(p.designs[0].K, p.scenarios.back());
+  ASSERT_TRUE(st.seat_weighted_rms.has_value());
+  EXPECT_LT(testing::RelDiff(*st.seat_weighted_rms, ref.at("aw")), 1e-8) << *st.seat_weighted_rms;
+  EXPECT_NEAR(*st.seat_weighted_rms, 0.1282, 1e-4);
+}
+
 TEST(HalfCar, TheLoaderStatesItsRules) {
   {
     Json j = ReferenceProblem();

@@ -13,6 +13,9 @@
 // s(t - (a + b) / v) (Scenario::delayed).
 #pragma once
 
+#include <optional>
+
+#include "gaintune/plant/seat.h"
 #include "gaintune/plant/state_space.h"
 
 namespace gaintune::plant {
@@ -33,6 +36,11 @@ struct HalfCarParams {
   AxleParams front, rear;
   double travel_speed_m_per_s = 0;         // v >= 0: the wheelbase delay (a + b) / v; 0: none given
   double gravity_m_per_s2 = 9.80665;       // for the static tyre loads
+  // A suspended seat with its driver (plant/seat.h) on the body at seat_position_m ahead of the
+  // centre of gravity (negative: behind it), on top of body_mass_kg: it rides on the floor's
+  // vertical acceleration z'' + x_s theta'' and pushes back on heave and pitch.
+  std::optional<SeatParams> seat;
+  double seat_position_m = 0;
   // Throws std::invalid_argument "HalfCarParams::front.unsprung_mass_kg = -1 must be > 0".
   void Validate() const;
   double wheelbase_m() const { return front_axle_to_cg_m + rear_axle_to_cg_m; }
@@ -47,7 +55,8 @@ struct HalfCarParams {
 // [rad], pitch_rate [rad/s], pitch_acceleration [rad/s^2], front_wheel_displacement,
 // rear_wheel_displacement [m], front_tyre_deflection, rear_tyre_deflection [m] (zw - r),
 // front_dynamic_tyre_force, rear_dynamic_tyre_force [N] (kt (r - zw) + ct (r' - zw')),
-// front_control_force, rear_control_force [N].
+// front_control_force, rear_control_force [N]; with a seat also seat_floor_acceleration [m/s^2]
+// (z'' + x_s theta'', what the seat rides on), and StateSpace::seat attaches it there.
 StateSpace HalfCarModel(const HalfCarParams& params);
 // body_acceleration, the front axle as the first axle and the rear as the second, with their
 // static loads.

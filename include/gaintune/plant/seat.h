@@ -47,6 +47,9 @@ struct SeatAttachment {
   Eigen::VectorXd body_force;            // n: x' per newton on the body
   int body_acceleration = -1;            // output row of the body (floor) acceleration [m/s^2]
   double body_mass_kg = 0;               // the mass that F_seat accelerates
+  // Other output rows that F_seat moves directly (y per newton; empty or 0: none): a half car's
+  // heave and pitch accelerations when the seat is off the centre of gravity.
+  Eigen::VectorXd output_force;
 };
 
 }  // namespace gaintune::plant
