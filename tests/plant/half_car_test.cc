@@ -64,19 +64,26 @@ TEST(HalfCar, StaticLoadsAndDelayAreTheClosedForms) {
   EXPECT_NEAR(rear.Value(d + 0.2), 0.07, 1e-15);
 }
 
+// The first scenario of problem j with its trajectory kept.
+ScenarioResult RunKerb(const Json& j, Problem* problem) {
+  *problem = io::ParseProblem(j.dump(), ".");
+  Evaluator ev(*problem);
+  EvaluationOptions o;
+  o.keep_trajectories = true;
+  o.stationary = false;
+  ScenarioResult r;
+  ev.EvaluateScenario(problem->designs[0].K, problem->scenarios[0], o, &r);
+  return r;
+}
+
 // Both engines against Radau, on every output the reference samples (every 10 ms for 4 s).
 void CheckKerb(bool lag, sim::Engine engine, double tol) {
   const Json ref = testing::ReadJson("tests/data/half_car_reference.json").at(lag ? "kerb_lag" : "kerb_ideal");
   Json j = ReferenceProblem();
   if (!lag) j["controller"].erase("actuator");
   j["simulation"]["engine"] = engine == sim::Engine::kExact ? "exact" : "cvode";
-  const Problem p = io::ParseProblem(j.dump(), ".");
-  Evaluator ev(p);
-  EvaluationOptions o;
-  o.keep_trajectories = true;
-  o.stationary = false;
-  ScenarioResult r;
-  ev.EvaluateScenario(p.designs[0].K, p.scenarios[0], o, &r);
+  Problem p;
+  const ScenarioResult r = RunKerb(j, &p);
   ASSERT_TRUE(r.status.ok) << r.status.message;
   const sim::Trajectory& tr = r.trajectory;
   const auto& t = ref.at("t");
@@ -177,13 +184,8 @@ TEST(HalfCar, SeatBehindTheCentreOfGravityMatchesRadau) {
   for (const char* engine : {"exact", "cvode"}) {
     Json j = SeatProblem();
     j["simulation"]["engine"] = engine;
-    const Problem pe = io::ParseProblem(j.dump(), ".");
-    Evaluator ev(pe);
-    EvaluationOptions o;
-    o.keep_trajectories = true;
-    o.stationary = false;
-    ScenarioResult r;
-    ev.EvaluateScenario(pe.designs[0].K, pe.scenarios[0], o, &r);
+    Problem pe;
+    const ScenarioResult r = RunKerb(j, &pe);
     ASSERT_TRUE(r.status.ok) << r.status.message;
     const double tol = std::string(engine) == "exact" ? 1e-8 : 1e-7;
     const auto& t = ref.at("t");
