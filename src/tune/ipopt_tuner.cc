@@ -261,6 +261,13 @@ TuneResult RunIpopt(Objective& objective, const TuneSpec& spec, const Eigen::Mat
   // The surrogates' derivatives are those of a loop [plant; integrators] (the problem loader
   // refuses the rest; a problem built in code gets this status, not an abort).
   const Problem& pb = objective.problem();
+  const bool delayed = std::any_of(pb.scenarios.begin(), pb.scenarios.end(), [](const Scenario& sc) { return sc.delayed.has_value(); });
+  if (delayed) {
+    result.value = objective.Evaluate(K0);
+    return finish("failed: Ipopt's surrogates differentiate one road channel; a half car's road scenario drives two, the "
+                  "rear delayed (use an NLopt or GT_ algorithm)",
+                  false);
+  }
   if (!pb.plant.elements.empty() || pb.controller.has_actuator_dynamics() || pb.plant.seat) {
     result.value = objective.Evaluate(K0);
     return finish("failed: Ipopt differentiates the loop of an ideal actuator and a linear plant without a seat; "

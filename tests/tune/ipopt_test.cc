@@ -136,6 +136,26 @@ TEST(Ipopt, ALoopBeyondItsSurrogatesIsAFailedStatusNotAnAbort) {
   EXPECT_EQ(r.K, p.FindDesign("start")->K);  // returned unchanged
 }
 
+TEST(Ipopt, AHalfCarRoadIsAFailedStatusNotAnAbort) {
+  // The loader refuses Ipopt on a half car; in code, RunIpopt refuses a delayed road (its
+  // surrogates would see the front road only). The half car without lags, so that this is the
+  // reason.
+  nlohmann::json j = testing::ReadJson("tests/data/half_car_problem.json");
+  j["controller"].erase("actuator");
+  j["requirements"] = {{"objective", nlohmann::json::array({{{"metric", "settling_time_s"}, {"scenario", "kerb"},
+                                                             {"output", "front_suspension_deflection"}}})}};
+  const Problem p = io::ParseProblem(j.dump(), ".");
+  Objective obj(p);
+  TuneSpec spec;
+  spec.algorithm = "ipopt";
+  spec.max_evaluations = 20;
+  const auto r = RunIpopt(obj, spec, p.designs[0].K);
+  EXPECT_FALSE(r.ok);
+  EXPECT_THAT(r.status, ::testing::HasSubstr("a half car's road scenario drives two"));
+  EXPECT_TRUE(std::isfinite(r.value.objective));
+  EXPECT_EQ(r.K, p.designs[0].K);
+}
+
 TEST(Ipopt, PaperProblemFromLqrEndsFeasibleAfterReEvaluation) {
   const Problem p = io::LoadProblemFile(std::string(GAINTUNE_SOURCE_DIR) + "/problems/kubota-m110x.json");
   Objective obj(p);
