@@ -22,13 +22,16 @@ Eigen::MatrixXd MatrixExponential(const Eigen::MatrixXd& M) { return M.exp(); }
 
 void MatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out) { out = M.exp(); }
 
-void BalancingScale(const Eigen::MatrixXd& M, Eigen::VectorXd* d) {
+namespace {
+// d and the balanced B = D^-1 M D (scaled in place, exactly: powers of two).
+void Balance(const Eigen::MatrixXd& M, Eigen::VectorXd* d, Eigen::MatrixXd* balanced) {
   // Parlett and Reinsch (1969) as LAPACK's dgebal does it, with the 1-norms of the off-diagonal
   // parts of each row and column and the 0.95 acceptance test; factors are powers of two.
   const Eigen::Index n = M.rows();
   d->setOnes(n);
+  Eigen::MatrixXd& B = *balanced;
+  B = M;
   if (!M.allFinite()) return;
-  Eigen::MatrixXd B = M;
   bool changed = true;
   for (int sweep = 0; changed && sweep < 100; ++sweep) {
     changed = false;
@@ -50,16 +53,21 @@ void BalancingScale(const Eigen::MatrixXd& M, Eigen::VectorXd* d) {
     }
   }
 }
+}  // namespace
+
+void BalancingScale(const Eigen::MatrixXd& M, Eigen::VectorXd* d) {
+  Eigen::MatrixXd balanced;
+  Balance(M, d, &balanced);
+}
 
 void BalancedMatrixExponential(const Eigen::MatrixXd& M, Eigen::MatrixXd& out) {
   Eigen::VectorXd d;
-  BalancingScale(M, &d);
+  Eigen::MatrixXd B;  // D^-1 M D; e^M = D e^B D^-1
+  Balance(M, &d, &B);
   if ((d.array() == 1).all()) {
     out = M.exp();
     return;
   }
-  // B = D^-1 M D (exact: powers of two), e^M = D e^B D^-1.
-  const Eigen::MatrixXd B = d.cwiseInverse().asDiagonal() * M * d.asDiagonal();
   // Worth it only when the norm drops by more than 2^10: below that Pade loses at most about
   // three digits (2e-13 relative) in the small entries, less than any engine here resolves, and
   // a well-scaled loop keeps MatrixExponential's result bit for bit.

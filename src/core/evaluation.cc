@@ -96,7 +96,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   }
   const sim::OutputSelection* sel = options.selective ? &selection_ : nullptr;
   out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel);
-  if (L2) AddDelayedResponse(&simulator_, *L2, sc, sc.simulation, sel, &out->status, &out->trajectory);
+  if (L2) AddDelayedResponse(&delayed_simulator_, *L2, sc, sc.simulation, sel, &out->status, &out->trajectory);
   const bool rms = options.rms || !options.selective;
   const sim::LoopModel* delayed = L2 ? &*L2 : nullptr;
   ComputeScenarioMetrics(L, delayed, sc, out, options.known_stable, rms);
@@ -121,7 +121,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
         return;
       }
       twin.status = checker_.Simulate(L, sc.input, other, &twin.trajectory, sel);
-      if (L2) AddDelayedResponse(&checker_, *L2, sc, other, sel, &twin.status, &twin.trajectory);
+      if (L2) AddDelayedResponse(&delayed_checker_, *L2, sc, other, sel, &twin.status, &twin.trajectory);
       out->cross_check_engine = twin.status.engine;
       if (!twin.status.ok)
         out->cross_check_note = (twin.status.work_bound_reached ? "skipped: " : "failed: ") + twin.status.message;

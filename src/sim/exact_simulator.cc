@@ -106,12 +106,13 @@ struct ExactSimulator::Cache {
     Eigen::MatrixXd S;  // full grid steps only: rows of e^{G j h}, j = 1..kBlock, (kBlock N) x Na
   };
   std::deque<Entry> entries;  // full grid steps, one per distinct omega (references stay valid)
-  Entry scratch;              // partial steps at breakpoints off the grid
-  // Recent partial steps: a delayed road (a half car's rear) has its breakpoints at one fixed
-  // offset from the grid, so every step splits into the same two lengths, up to the rounding of
-  // the times they join. Lengths within 16 ulp of the time share one exponential.
+  // Partial steps at breakpoints off the grid, the recent ones kept: a delayed road (a half
+  // car's rear) has its breakpoints at one fixed offset from the grid, so every step splits into
+  // the same two lengths, up to the rounding of the times they join. Lengths within 16 ulp of
+  // the time share one exponential. The first partials_used belong to the current loop; the
+  // storage is kept across loops (no allocation per gain).
   std::vector<Entry> partials;
-  size_t next_partial = 0;
+  size_t partials_used = 0, next_partial = 0;
   Eigen::MatrixXd Acl, M, E, P, Pn;
   Eigen::VectorXd bcl;
   Eigen::MatrixXd key_Acl;    // loop the entries were computed for
@@ -166,7 +167,7 @@ struct ExactSimulator::Cache {
         key_Acl == Acl && key_bcl == bcl)
       return;
     entries.clear();
-    partials.clear();
+    partials_used = 0;
     next_partial = 0;
     row_used = 0;
     step_h = -1;
@@ -312,13 +313,16 @@ void ExactSimulator::Cache::PartialStep(const road::SignalPiece& p, double t, do
   const double omega = sinusoid ? p.omega : 0.0;
   const double tol = 16 * std::numeric_limits<double>::epsilon() * std::max(std::abs(t) + h, 1e-300);
   const Entry* e = nullptr;
-  for (const Entry& c : partials)
-    if (c.sinusoid == sinusoid && c.omega == omega && std::abs(c.h - h) <= tol) { e = &c; break; }
+  for (size_t k = 0; k < partials_used && !e; ++k) {
+    const Entry& c = partials[k];
+    if (c.sinusoid == sinusoid && c.omega == omega && std::abs(c.h - h) <= tol) e = &c;
+  }
   if (!e) {
     constexpr size_t kPartials = 8;
     Entry* slot;
-    if (partials.size() < kPartials) {
-      slot = &partials.emplace_back();
+    if (partials_used < kPartials) {
+      if (partials_used == partials.size()) partials.emplace_back();
+      slot = &partials[partials_used++];
     } else {
       slot = &partials[next_partial];
       next_partial = (next_partial + 1) % kPartials;

@@ -304,9 +304,11 @@ TEST(Export, HalfCarSampledLoopHasTheRearRoad) {
   EXPECT_TRUE(e.check.ok()) << ::testing::PrintToString(e.check.warnings);
   ASSERT_GE(e.check.metrics.size(), 2u);
   // Within 3 %: the peak forces of this stiff gain feel the 1 ms hold most (1.9 % front).
-  for (const auto& m : e.check.metrics)
-    if (std::isfinite(m.continuous) && std::abs(m.continuous) >= 0.01)
+  for (const auto& m : e.check.metrics) {
+    if (std::isfinite(m.continuous) && std::abs(m.continuous) >= 0.01) {
       EXPECT_LT(std::abs(m.sampled - m.continuous) / std::abs(m.continuous), 0.03) << m.name;
+    }
+  }
   // Sample by sample against the continuous loop, on the rear deflection after the rear tyre's
   // kerb (1.0125 s): within 1 % of its peak (the zero-order hold of a 1 ms controller).
   Evaluator ev(pr);

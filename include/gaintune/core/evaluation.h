@@ -157,7 +157,11 @@ class Evaluator {
   const Problem& problem_;
   sim::Simulator simulator_;
   sim::Simulator checker_;
-  sim::Trajectory delayed_trajectory_;  // the delayed channel's response before it is added
+  // The delayed channel's own engines (their caches keyed by its loop, so that the first
+  // channel's stay valid across scenarios) and its response before it is added.
+  sim::Simulator delayed_simulator_;
+  sim::Simulator delayed_checker_;
+  sim::Trajectory delayed_trajectory_;
   sim::OutputSelection selection_;  // of the last selective evaluation
   metrics::LinearFilter wk_;
 };
