@@ -73,6 +73,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   out->cross_check_max_rel_diff.reset();
   out->cross_check_engine.clear();
   out->cross_check_worst_metric.clear();
+  out->cross_check_rtol = 0;
   out->cross_check_note.clear();
   sim::LoopModel L = sim::BuildLoop(P, problem_.controller, K, sc.channel);
   const bool comfort = options.comfort && roles.body_acceleration >= 0 && !P.is_discrete();
@@ -107,6 +108,11 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
     if (linear) {
       sim::SimulationOptions other = sc.simulation;
       other.engine = out->status.engine == "exact" ? sim::Engine::kCvode : sim::Engine::kExact;
+      if (other.engine == sim::Engine::kCvode) {
+        if (sc.input_type == InputType::kIso8608 || sc.input_type == InputType::kCsv)
+          other.rtol = std::max(other.rtol, options.cross_check_rtol);
+        out->cross_check_rtol = other.rtol;
+      }
       ScenarioResult twin;
       // A CVODE twin that cannot finish within its step bound is refused before it starts.
       const double estimate = other.engine == sim::Engine::kCvode ? sim::CvodeStepEstimate(L, sc.input, other) : 0.0;

@@ -1060,13 +1060,15 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
   metrics::StepMetricsOptions step_defaults;
   if (auto s = root.Get("simulation")) {
     s->ExpectObject({"horizon_s", "output_step_s", "engine", "rtol", "atol", "max_steps", "settling_band",
-                     "absolute_band_m", "rise_time_limits", "cross_check", "csv_step_s", "parallel_scenarios"});
+                     "absolute_band_m", "rise_time_limits", "cross_check", "cross_check_rtol", "csv_step_s", "parallel_scenarios"});
     sim_defaults = ReadSimulation(*s, sim_defaults, limits, sample_time);
     step_defaults.settling_band = s->Positive("settling_band", 0.02);
     if (step_defaults.settling_band >= 1) s->At("settling_band").FailValue("must be < 1");
     step_defaults.absolute_band = s->NonNegative("absolute_band_m", 0.0);
     ReadRiseTimeLimits(*s, step_defaults);
     pr.cross_check = s->Bool("cross_check", true);
+    pr.cross_check_rtol = s->Positive("cross_check_rtol", pr.cross_check_rtol);
+    if (pr.cross_check_rtol > 1e-2) s->At("cross_check_rtol").FailValue("must be <= 0.01");
     pr.csv_step_s = s->NonNegative("csv_step_s", 0.0);
     pr.parallel_scenarios = s->Bool("parallel_scenarios", false);
   }

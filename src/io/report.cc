@@ -5,6 +5,7 @@
 #include <iomanip>
 #include <sstream>
 
+#include "core/parallel.h"
 
 namespace gaintune::io {
 namespace {
@@ -135,8 +136,19 @@ OutputFiles WriteRunOutputs(const Problem& pr, const std::vector<DesignResult>& 
       reference = static_cast<int>(i);
       break;
     }
-  auto plot = [&](size_t si, const std::vector<int>& which, const std::string& rel) {
-    check();
+  // The plots are drawn at once on the machine's cores, a batch of them per core (one gnuplot
+  // process each: its start costs about as much as a plot); the sink hands out their scratch
+  // paths and takes the files in one thread, in the order below.
+  struct PlotJob {
+    size_t si;
+    std::vector<int> which;
+    std::string rel, local, error;
+    bool drawn = false;
+  };
+  std::vector<PlotJob> jobs;
+  auto plot = [&](PlotJob& job, PlotBatch& batch) {
+    const size_t si = job.si;
+    const std::vector<int>& which = job.which;
     std::vector<Panel> panels;
     for (const auto& w : want) {
       Panel p;
@@ -158,19 +170,41 @@ OutputFiles WriteRunOutputs(const Problem& pr, const std::vector<DesignResult>& 
     const auto& sc = pr.scenarios[si];
     std::string names;
     for (int di : which) names += (names.empty() ? "" : ", ") + designs[di].name;
-    const std::string err = PutPlot(sink, rel, pr.name + ": " + sc.name + " (" + std::string(ToString(sc.input_type)) + " on " +
-                                              sc.channel_name + "): " + names, "time [s]", panels);
-    if (err.empty()) files.written.push_back(rel);
-    else files.warnings.push_back(err);
+    batch.Add(job.local, pr.name + ": " + sc.name + " (" + std::string(ToString(sc.input_type)) + " on " +
+                             sc.channel_name + "): " + names, "time [s]", panels);
+    job.drawn = true;
   };
   std::vector<int> all(designs.size());
   for (size_t i = 0; i < designs.size(); ++i) all[i] = static_cast<int>(i);
   for (size_t si = 0; si < pr.scenarios.size(); ++si) {
-    plot(si, all, "plots/" + pr.scenarios[si].name + ".png");
+    jobs.push_back({si, all, "plots/" + pr.scenarios[si].name + ".png", "", ""});
     for (size_t di = 0; di < designs.size(); ++di) {
       if (static_cast<int>(di) == reference || reference < 0) continue;
-      plot(si, {reference, static_cast<int>(di)}, "plots/" + designs[di].name + "/" + pr.scenarios[si].name + ".png");
+      jobs.push_back({si, {reference, static_cast<int>(di)}, "plots/" + designs[di].name + "/" + pr.scenarios[si].name + ".png", "", ""});
     }
+  }
+  for (auto& job : jobs) job.local = sink.ScratchPath(job.rel);
+  const size_t batches = std::min<size_t>(HardwareThreads(), jobs.size());
+  ParallelFor(batches, HardwareThreads(), [&](size_t b) {
+    PlotBatch batch;
+    std::vector<PlotJob*> mine;
+    for (size_t i = b; i < jobs.size(); i += batches) {
+      if (cancelled && cancelled()) return;
+      plot(jobs[i], batch);
+      if (jobs[i].drawn) mine.push_back(&jobs[i]);
+    }
+    const std::vector<std::string> errors = batch.Run();
+    for (size_t k = 0; k < mine.size(); ++k) mine[k]->error = errors[k];
+  });
+  check();
+  for (auto& job : jobs) {
+    if (!job.drawn) continue;  // no curve to draw
+    if (!job.error.empty()) {
+      files.warnings.push_back(job.error);
+      continue;
+    }
+    sink.PutFile(job.rel, job.local);
+    files.written.push_back(job.rel);
   }
   return files;
 }

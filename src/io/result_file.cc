@@ -135,6 +135,7 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r, bool seat) {
   if (r.time_at_rate_limit_s) o["time_at_rate_limit_s"] = *r.time_at_rate_limit_s;
   if (!r.cross_check_engine.empty())
     o["cross_check"] = {{"engine", r.cross_check_engine},
+                        {"rtol", r.cross_check_rtol > 0 ? OJson(r.cross_check_rtol) : OJson(nullptr)},
                         {"max_rel_diff", Opt(r.cross_check_max_rel_diff)},
                         {"worst_metric", r.cross_check_worst_metric},
                         {"note", r.cross_check_note.empty() ? OJson(nullptr) : OJson(r.cross_check_note)}};

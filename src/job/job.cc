@@ -393,6 +393,7 @@ void RunSimulate(Context& c, const SimulatePlan& plan) {
   EvaluationOptions opt;
   opt.keep_trajectories = true;
   opt.cross_check = c.pr.cross_check;
+  opt.cross_check_rtol = c.pr.cross_check_rtol;
   Evaluator ev(c.pr);
   for (size_t i = 0; i < plan.designs.size(); ++i) {
     if (c.cancel.cancelled()) return;
@@ -475,15 +476,46 @@ unsigned JobThreads() { return HardwareThreads(); }
 
 void RunTune(Context& c, TunePlan& plan) {
   const Problem& pr = c.pr;
-  // The tuner designs run at once on the machine's cores, each with an objective of its own (a
-  // tuner's result does not depend on the objective's history: the same bits as one after the
-  // other, tested by the regenerated results); the emitter serialises their events.
-  std::vector<const DesignSpec*> tuners;
-  for (const auto* d : plan.designs)
-    if (d->method == DesignMethod::kTune) tuners.push_back(d);
+  // Every design is a pipeline: a tuner's search (or a Pareto front's), then the design's full
+  // evaluation. The pipelines run at once on the machine's cores, searches first (the longest
+  // work), closed-form designs filling the cores a finished search leaves; each has an
+  // objective and an evaluator of its own (a result does not depend on the order: the same bits
+  // as one after the other, tested by the regenerated results); the emitter serialises their
+  // events.
+  std::vector<const DesignSpec*> tuners, fronts;
+  std::vector<int> tuner_of(plan.designs.size(), -1), front_of(plan.designs.size(), -1);
+  std::vector<size_t> order;  // design indices: searches first
+  for (size_t di = 0; di < plan.designs.size(); ++di) {
+    const auto* d = plan.designs[di];
+    if (d->method == DesignMethod::kTune) {
+      tuner_of[di] = static_cast<int>(tuners.size());
+      tuners.push_back(d);
+      order.push_back(di);
+    } else if (d->method == DesignMethod::kPareto) {
+      front_of[di] = static_cast<int>(fronts.size());
+      fronts.push_back(d);
+      order.push_back(di);
+    }
+  }
+  for (size_t di = 0; di < plan.designs.size(); ++di)
+    if (tuner_of[di] < 0 && front_of[di] < 0) order.push_back(di);
   std::vector<tune::TuneResult> tuned(tuners.size());
   std::vector<char> ran(tuners.size(), 0);
-  ParallelFor(tuners.size(), JobThreads(), [&](size_t i) {
+  std::vector<tune::ParetoFront> front(fronts.size());
+  EvaluationOptions opt;
+  opt.keep_trajectories = true;
+  opt.cross_check = pr.cross_check;
+  opt.cross_check_rtol = pr.cross_check_rtol;
+  // A design's full evaluation, done in its pipeline unless a cancel came first (then after the
+  // searches, in checkpoint mode).
+  std::vector<std::optional<DesignResult>> early(plan.designs.size());
+  auto evaluate = [&](size_t di, const Eigen::MatrixXd& K) {
+    if (c.cancel.cancelled()) return;
+    const auto* d = plan.designs[di];
+    Evaluator ev(pr);
+    early[di] = ev.Evaluate(d->name, std::string(ToString(d->method)), K, opt);
+  };
+  auto run_tuner = [&](size_t i) {
     const DesignSpec* d = tuners[i];
     const auto& t = *d->tune;
     if (c.cancel.cancelled()) return;  // a cancel before it started: it does not run
@@ -512,13 +544,8 @@ void RunTune(Context& c, TunePlan& plan) {
     c.emit.Emit(std::move(e));
     tuned[i] = std::move(r);
     ran[i] = 1;
-  });
-  // Pareto designs: each front on the cores' share left by the tuners (one thread each).
-  std::vector<const DesignSpec*> fronts;
-  for (const auto* d : plan.designs)
-    if (d->method == DesignMethod::kPareto) fronts.push_back(d);
-  std::vector<tune::ParetoFront> front(fronts.size());
-  ParallelFor(fronts.size(), JobThreads(), [&](size_t i) {
+  };
+  auto run_front = [&](size_t i) {
     const DesignSpec* d = fronts[i];
     const auto& ps = *d->pareto;
     if (c.cancel.cancelled()) return;
@@ -531,25 +558,48 @@ void RunTune(Context& c, TunePlan& plan) {
     e.feasible = !front[i].points.empty();
     e.status = front[i].status;
     c.emit.Emit(std::move(e));
+  };
+  // The gain a design is evaluated at: a front's chosen point (else its start).
+  auto front_gain = [&](const DesignSpec* d, const tune::ParetoFront& f) -> Eigen::MatrixXd {
+    const auto& ps = *d->pareto;
+    return f.chosen >= 0 ? f.points[f.chosen].K
+                         : (ps.tune.start == "given" ? ps.tune.start_K : plan.closed.at(ps.tune.start).K);
+  };
+  ParallelFor(order.size(), JobThreads(), [&](size_t k) {
+    const size_t di = order[k];
+    const auto* d = plan.designs[di];
+    if (tuner_of[di] >= 0) {
+      const size_t i = static_cast<size_t>(tuner_of[di]);
+      run_tuner(i);
+      if (ran[i] && !tuned[i].interrupted) evaluate(di, tuned[i].K);
+    } else if (front_of[di] >= 0) {
+      const size_t i = static_cast<size_t>(front_of[di]);
+      run_front(i);
+      if (!front[i].interrupted) evaluate(di, front_gain(d, front[i]));
+    } else {
+      evaluate(di, plan.closed.at(d->name).K);
+    }
   });
   std::vector<std::pair<const DesignSpec*, Eigen::MatrixXd>> gains;
+  std::vector<size_t> gain_design;  // index in plan.designs
   std::map<std::string, TuningReport> tuning;
   std::map<std::string, tune::ParetoFront> pareto;
   bool interrupted = false;
   size_t ti = 0, fi = 0;
-  for (const auto* d : plan.designs) {
+  for (size_t di = 0; di < plan.designs.size(); ++di) {
+    const auto* d = plan.designs[di];
     if (IsClosedForm(d->method)) {
       gains.emplace_back(d, plan.closed[d->name].K);
+      gain_design.push_back(di);
       continue;
     }
     if (d->method == DesignMethod::kPareto) {
       tune::ParetoFront& f = front[fi++];
       if (f.interrupted || c.cancel.cancelled()) interrupted = true;
-      const auto& ps = *d->pareto;
-      Eigen::MatrixXd K = f.chosen >= 0 ? f.points[f.chosen].K
-                                        : (ps.tune.start == "given" ? ps.tune.start_K : plan.closed.at(ps.tune.start).K);
+      Eigen::MatrixXd K = front_gain(d, f);
       pareto[d->name] = std::move(f);
       gains.emplace_back(d, K);
+      gain_design.push_back(di);
       continue;
     }
     const size_t i = ti++;
@@ -562,6 +612,7 @@ void RunTune(Context& c, TunePlan& plan) {
     tuning[d->name] = TuningReportOf(r, t);
     c.result.checkpoints[d->name] = r.Checkpoint(t.seed, true);
     gains.emplace_back(d, r.K);
+    gain_design.push_back(di);
     if ((r.interrupted || c.cancel.cancelled()) && c.result.message.empty()) {
       interrupted = true;
       std::ostringstream os;
@@ -575,14 +626,16 @@ void RunTune(Context& c, TunePlan& plan) {
   if (interrupted && !c.spec.checkpoint) return;
   // In checkpoint mode the cancel that stopped the tuners has been honoured; the rest runs.
   auto cancelled = [&]() { return !interrupted && c.cancel.cancelled(); };
-  EvaluationOptions opt;
-  opt.keep_trajectories = true;
-  opt.cross_check = pr.cross_check;
-  // Every design's full evaluation at once on the cores (an evaluator each), in design order in
-  // the result.
+  // The evaluations a cancel kept out of the pipelines (checkpoint mode), at once on the cores;
+  // the result lists the designs in their order.
   std::vector<DesignResult> evaluated(gains.size());
   ParallelFor(gains.size(), JobThreads(), [&](size_t i) {
     if (cancelled()) return;
+    const size_t di = gain_design[i];
+    if (early[di]) {
+      evaluated[i] = std::move(*early[di]);
+      return;
+    }
     const auto& [d, K] = gains[i];
     Evaluator ev(pr);
     evaluated[i] = ev.Evaluate(d->name, std::string(ToString(d->method)), K, opt);

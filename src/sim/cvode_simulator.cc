@@ -316,7 +316,16 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
   const double eps = 1e-9 * options.output_step_s;
 
   double t = 0;
+  // CVODE's step count starts again at every restart; st.steps sums it over restarts.
+  long counted = 0;  // steps since the last restart already in st.steps
+  auto add_steps = [&]() {
+    long nst = 0;
+    CVodeGetNumSteps(im.mem, &nst);
+    st.steps += nst - counted;
+    counted = nst;
+  };
   auto restart = [&](double at) -> bool {
+    counted = 0;
     if ((flag = CVodeReInit(im.mem, at, im.y)) != CV_SUCCESS) {
       fail(Call("CVodeReInit", flag), flag, at);
       return false;
@@ -402,6 +411,22 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
     fail(why, 0, at);
     return true;
   };
+  // A linear loop glides over the knots of a piecewise-linear input where it is continuous and
+  // sloped on both sides (a sampled road's): CVODE still stops there (tstop), but does not
+  // restart, since the right-hand side is continuous and only its derivative jumps; the error
+  // test cuts the step where the kink needs it. A restart begins again at order 1 with a tiny
+  // step: a 1 ms sampled road cost about 10 steps per knot at rtol 1e-6 that way, gliding 6.
+  // Every other knot restarts: next to a sinusoidal piece (a half-sine bump is 0 at both ends,
+  // and a step grown long on the quiet road before it would pass over it), next to a constant
+  // one (a step grown long on a quiet road, entering a ramp, fails its error test more often
+  // than CVODE allows), and every knot of a nonlinear loop (a mode may change there).
+  const bool glide = !model.nonlinear();
+  auto continuous_at = [&](int i) {
+    const road::SignalPiece &a = pieces[i - 1], &b = pieces[i];
+    if (a.amplitude != 0 || b.amplitude != 0 || a.c1 == 0 || b.c1 == 0) return false;
+    const double left = road::PieceValue(a, b.start_s), right = road::PieceValue(b, b.start_s);
+    return std::abs(right - left) <= 1e-12 * scale;
+  };
   while (filled + 1 < K) {
     const int nxt = piece + 1;
     const double brk = nxt < P ? pieces[nxt].start_s : INFINITY;
@@ -410,7 +435,7 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
       piece = nxt;
       im.piece = &pieces[piece];
       if (model.nonlinear() && im.ModesFromState(t)) ++st.element_switches;
-      if (!restart(t)) return st;
+      if (!(glide && continuous_at(piece)) && !restart(t)) return st;
       continue;
     }
     const double stop = std::min(brk, options.horizon_s);
@@ -420,9 +445,7 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
     ++taken;
     flag = CVode(im.mem, stop, im.y, &tret, CV_ONE_STEP);
     if (flag < 0) {
-      long nst = 0;
-      CVodeGetNumSteps(im.mem, &nst);
-      st.steps += nst;
+      add_steps();
       return fail(Call("CVode", flag), flag, tret);
     }
     if (flag == CV_ROOT_RETURN) {
@@ -442,9 +465,7 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
       }
       if (saturation) ++st.saturation_switches;
       if (element) ++st.element_switches;
-      long nst = 0;
-      CVodeGetNumSteps(im.mem, &nst);
-      st.steps += nst;
+      add_steps();
       t = tret;
       if (!restart(t)) return st;
       continue;
@@ -452,20 +473,18 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
     if (!fill_to(tret)) return st;
     t = tret;
     if (std::abs(t - stop) <= eps) {
-      long nst = 0;
-      CVodeGetNumSteps(im.mem, &nst);
-      st.steps += nst;
+      add_steps();
+      bool jump = true;
       if (stop == brk) {
         piece = nxt;
         im.piece = &pieces[piece];
         if (model.nonlinear() && im.ModesFromState(t)) ++st.element_switches;
+        jump = !(glide && continuous_at(piece));
       }
-      if (filled + 1 < K && !restart(t)) return st;
+      if (filled + 1 < K && jump && !restart(t)) return st;
     }
   }
-  long nst = 0;
-  CVodeGetNumSteps(im.mem, &nst);
-  if (std::abs(t - options.horizon_s) > eps) st.steps += nst;  // not yet counted at the horizon stop
+  add_steps();  // since the last count (at the horizon stop: none)
   for (int j = 0; j < nelem; ++j) im.SetElementMode(j, 0, options.horizon_s);
   st.element_clipped_time_s = im.clipped_time;
   finish();

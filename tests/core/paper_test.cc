@@ -22,10 +22,11 @@ class PaperTest : public ::testing::Test {
     problem_ = LoadProblem("problems/kubota-m110x.json");
     ref_ = ReadJson("tests/data/paper_reference.json");
   }
-  DesignResult Run(const std::string& design, bool cross_check = false) {
+  DesignResult Run(const std::string& design, bool cross_check = false, double cross_check_rtol = 1e-6) {
     Evaluator ev(problem_);
     EvaluationOptions o;
     o.cross_check = cross_check;
+    o.cross_check_rtol = cross_check_rtol;
     const auto* d = problem_.FindDesign(design);
     return ev.Evaluate(d->name, std::string(ToString(d->method)), d->K, o);
   }
@@ -148,15 +149,30 @@ TEST_F(PaperTest, PaperClaimOf436SecondsIsNotWhatTheDefinitionsGive) {
 }
 
 TEST_F(PaperTest, CvodeAgreesWithExactEngineOnEveryLinearScenario) {
+  // The requirement: the engines agree to 1e-6 relative on all metrics. With the CVODE
+  // twin at the scenarios' rtol (1e-10) everywhere, the 30 s field road included.
   for (const std::string design : {"passive", "paper"}) {
-    const auto d = Run(design, /*cross_check=*/true);
+    const auto d = Run(design, /*cross_check=*/true, /*cross_check_rtol=*/1e-10);
     for (const auto& s : d.scenarios) {
       ASSERT_TRUE(s.cross_check_max_rel_diff.has_value()) << design << "/" << s.name;
       EXPECT_EQ(s.cross_check_engine, "cvode");
-      // The requirement: the engines agree to 1e-6 relative on all metrics.
+      EXPECT_EQ(s.cross_check_rtol, 1e-10);
       EXPECT_LT(*s.cross_check_max_rel_diff, 1e-6) << design << "/" << s.name << " worst "
                                                    << s.cross_check_worst_metric;
     }
+  }
+}
+
+TEST_F(PaperTest, TheFieldRoadsCrossCheckRunsAtItsOwnTolerance) {
+  // By default (Problem::cross_check_rtol 1e-6) the sampled field road is checked at rtol 1e-6,
+  // the other scenarios at theirs (1e-10): the field's metrics agree to about 1e-5, the rest
+  // still to 1e-6.
+  const auto d = Run("paper", /*cross_check=*/true);
+  for (const auto& s : d.scenarios) {
+    ASSERT_TRUE(s.cross_check_max_rel_diff.has_value()) << s.name;
+    const bool sampled = s.name == "field";
+    EXPECT_EQ(s.cross_check_rtol, sampled ? 1e-6 : 1e-10) << s.name;
+    EXPECT_LT(*s.cross_check_max_rel_diff, sampled ? 1e-4 : 1e-6) << s.name << " worst " << s.cross_check_worst_metric;
   }
 }
 

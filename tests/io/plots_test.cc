@@ -40,5 +40,72 @@ TEST(Plots, CurvesWithoutFinitePointsStillGiveAPng) {
   fs::remove_all(dir);
 }
 
+TEST(Plots, PlotSamplesKeepEveryPixelColumnsExtremes) {
+  // 30 001 samples of a rough signal onto 500 columns: each column's first, lowest, highest and
+  // last sample, in order, and nothing else; NaN samples are dropped.
+  const int n = 30001, buckets = 500;
+  Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(n, 0, 30), y(n);
+  for (int k = 0; k < n; ++k) y(k) = std::sin(0.37 * k) + 0.001 * k;
+  y(12345) = NAN;
+  const auto keep = PlotSamples(x, y, buckets);
+  ASSERT_LE(keep.size(), 4u * buckets);
+  ASSERT_GE(keep.size(), 2u * buckets);
+  for (size_t i = 1; i < keep.size(); ++i) ASSERT_LT(keep[i - 1], keep[i]);
+  for (auto k : keep) ASSERT_NE(k, 12345);
+  // Column by column: the kept samples of a column hold its minimum and maximum.
+  const double width = 30.0 / buckets;
+  std::vector<double> lo(buckets, INFINITY), hi(buckets, -INFINITY), klo(buckets, INFINITY), khi(buckets, -INFINITY);
+  for (int k = 0; k < n; ++k) {
+    if (!std::isfinite(y(k))) continue;
+    const int b = std::min(buckets - 1, static_cast<int>(x(k) / width));
+    lo[b] = std::min(lo[b], y(k));
+    hi[b] = std::max(hi[b], y(k));
+  }
+  for (auto k : keep) {
+    const int b = std::min(buckets - 1, static_cast<int>(x(k) / width));
+    klo[b] = std::min(klo[b], y(k));
+    khi[b] = std::max(khi[b], y(k));
+  }
+  for (int b = 0; b < buckets; ++b) {
+    EXPECT_EQ(klo[b], lo[b]) << "column " << b;
+    EXPECT_EQ(khi[b], hi[b]) << "column " << b;
+  }
+  EXPECT_EQ(keep.front(), 0);
+  EXPECT_EQ(keep.back(), n - 1);
+  // A short curve is kept whole.
+  const auto all = PlotSamples(x.head(100), y.head(100), buckets);
+  EXPECT_EQ(all.size(), 100u);
+}
+
+TEST(Plots, ABatchDrawsEveryPlotAndNamesTheOneThatFails) {
+  if (!PlottingAvailable()) GTEST_SKIP() << "gnuplot with pngcairo is not installed";
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("gaintune_plots_batch_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  Curve c{"sine", Eigen::VectorXd::LinSpaced(2000, 0, 10), Eigen::VectorXd::LinSpaced(2000, 0, 10).array().sin()};
+  Panel linear{"y", {c}, false}, logy{"y", {c}, true};
+  PlotBatch batch;
+  const std::string a = (dir / "a.png").string(), b = (dir / "b.png").string(),
+                    missing = (dir / "no_such_folder" / "c.png").string(), d = (dir / "d.png").string();
+  batch.Add(a, "first", "t", {linear, logy});
+  batch.Add(b, "second", "t", {linear}, 1, 600, 400);
+  batch.Add(missing, "third", "t", {linear});  // its data cannot be written
+  batch.Add(d, "fourth", "t", {logy, linear});
+  const auto errors = batch.Run();
+  ASSERT_EQ(errors.size(), 4u);
+  EXPECT_EQ(errors[0], "");
+  EXPECT_EQ(errors[1], "");
+  EXPECT_NE(errors[2].find("cannot write"), std::string::npos) << errors[2];
+  EXPECT_EQ(errors[3], "");
+  EXPECT_TRUE(IsPng(a));
+  EXPECT_TRUE(IsPng(b));
+  EXPECT_TRUE(IsPng(d));
+  // Nothing of the batch is left beside the plots (data, script, temporary PNGs).
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.is_regular_file();
+  EXPECT_EQ(files, 3);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace gaintune::io

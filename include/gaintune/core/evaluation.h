@@ -50,6 +50,7 @@ struct ScenarioResult {
   std::optional<double> cross_check_max_rel_diff;
   std::string cross_check_engine;
   std::string cross_check_worst_metric;
+  double cross_check_rtol = 0;  // the CVODE twin's relative tolerance (0: the twin was exact)
   // Why the cross-check has no difference (empty when it ran): "skipped: ..." when CVODE could
   // not finish within its work bounds (refused up front by sim::CvodeStepEstimate, or stopped at
   // SimulationOptions::max_total_steps / max_wall_time_s), "failed: ..." for another failure.
@@ -115,6 +116,7 @@ struct DesignResult {
 struct EvaluationOptions {
   bool keep_trajectories = false;
   bool cross_check = false;  // also run the other engine on linear loops
+  double cross_check_rtol = 1e-6;  // CVODE twin on a sampled road: max(scenario rtol, this) (Problem)
   bool comfort = true;       // append the Wk filter to body acceleration
   bool seat_comfort = true;  // with a seat: append the Wk filter to the seat-pan acceleration
   bool stationary = true;    // Lyapunov comfort for ISO 8608 scenarios
