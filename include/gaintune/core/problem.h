@@ -197,7 +197,7 @@ struct Problem {
   // On a sampled road (input iso8608 or csv) the CVODE twin of an exact run integrates at
   // max(scenario rtol, this); on other inputs at the scenario's rtol. A sampled road has a kink
   // every sample, and CVODE's steps per kink fall slowly with the tolerance (the tractor's 30 s
-  // field road with the Wk filter: about 31 at rtol 1e-10, 16 at 1e-7, 10 at 1e-6); at 1e-6 the
+  // field road with the Wk filter: about 25 at rtol 1e-8, 16 at 1e-7, 10 at 1e-6); at 1e-6 the
   // metrics of the two engines agree there to about 1e-5 relative, which shows they simulate
   // the same loop. The exact engine's own accuracy is tested against closed forms and SciPy.
   double cross_check_rtol = 1e-6;
