@@ -1,7 +1,7 @@
 // Scaling study (issue 6): how simulation and LQR cost grow with the number of states and with
 // the horizon, and what looser CVODE tolerances buy.
 //
-// Chain plant (states): n = 2..20 masses stacked on the road, each m = 100 kg, joined to the one
+// Chain plant (states): n = 2..100 masses (4 to 200 states) stacked on the road, each m = 100 kg, joined to the one
 // below by k = 1e4 N/m and c = 100 N s/m (the first one to the road through the same spring and
 // damper, so a road step is a state jump); ONE ACTUATOR PER MASS (force on mass i, reaction on
 // mass i-1 is not modelled: u_i acts on mass i alone); states [positions; velocities], 2n; no
@@ -116,7 +116,10 @@ int main(int argc, char** argv) {
   std::ofstream dat_states(a.out + "/scaling_states.dat");
   dat_states << "# masses states exact_s cvode_s lqr_s cvode_steps exact_1row_s\n";
   const road::Signal step = road::StepInput(kRoadStep_m, 0);
-  for (int n : {2, 3, 4, 5, 6, 8, 10, 12, 15, 20}) {
+  // Growth exponents p in cost ~ states^p, fitted by least squares on log-log over the points
+  // from 20 states on (below that, fixed costs dominate).
+  std::vector<double> fit_n, fit_exact, fit_one, fit_cvode, fit_lqr;
+  for (int n : {2, 3, 4, 5, 6, 8, 10, 12, 15, 20, 30, 50, 75, 100}) {
     const plant::StateSpace P = Chain(n);
     const Eigen::MatrixXd Q = Eigen::MatrixXd::Identity(2 * n, 2 * n);
     const Eigen::MatrixXd R = kChainLqrR * Eigen::MatrixXd::Identity(n, n);
@@ -148,8 +151,31 @@ int main(int argc, char** argv) {
        << cst.steps << " | " << Us(tl.median_s) << " |\n";
     dat_states << n << " " << N << " " << te.median_s << " " << tc.median_s << " " << tl.median_s << " "
                << cst.steps << " " << t1.median_s << "\n";
+    if (N >= 20) {
+      fit_n.push_back(std::log(N));
+      fit_exact.push_back(std::log(te.median_s));
+      fit_one.push_back(std::log(t1.median_s));
+      fit_cvode.push_back(std::log(tc.median_s));
+      fit_lqr.push_back(std::log(tl.median_s));
+    }
     std::cerr << "states " << N << " done (" << sink << ")\n";
   }
+
+  auto slope = [&](const std::vector<double>& y) {
+    const double n = static_cast<double>(fit_n.size());
+    double sx = 0, sy = 0, sxx = 0, sxy = 0;
+    for (size_t i = 0; i < fit_n.size(); ++i) {
+      sx += fit_n[i];
+      sy += y[i];
+      sxx += fit_n[i] * fit_n[i];
+      sxy += fit_n[i] * y[i];
+    }
+    return (n * sxy - sx * sy) / (n * sxx - sx * sx);
+  };
+  md << "\nGrowth from 20 to 200 states (least-squares slope of log cost against log states): exact, "
+        "every state and row: states^"
+     << std::setprecision(2) << slope(fit_exact) << "; exact, 1 row: states^" << slope(fit_one)
+     << "; CVODE (dense LU): states^" << slope(fit_cvode) << "; LQR: states^" << slope(fit_lqr) << ".\n";
 
   // --- Horizon ---------------------------------------------------------------------------------
   const Problem problem = io::LoadProblemFile(a.problem);

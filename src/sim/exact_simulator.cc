@@ -41,6 +41,11 @@ constexpr int kRowBlockLog2 = 6;
 // Runs shorter than this are stepped one sample at a time (the stacked rows would not pay off).
 constexpr int kShortRun = 16;
 
+// A sampled road's block (SimulateRows): its Toeplitz part costs r B multiply-adds a sample, its
+// serial part N^2 / B. Stretches shorter than two blocks are stepped.
+constexpr int kSampledBlock = 16;
+constexpr int kMinStretch = 2 * kSampledBlock;
+
 // The wall-time bound of one run (SimulationOptions::max_wall_time_s), read every `every` calls.
 class WallClock {
  public:
@@ -138,6 +143,22 @@ struct ExactSimulator::Cache {
   Eigen::VectorXd xcur;
   Entry step;          // one full grid step of a polynomial piece (short runs), valid if step_h > 0
   double step_h = -1;
+  // A sampled road (SimulateRows): pieces of one grid step each, kSampledBlock of them to a
+  // block. With the grid step xi+ = Phi xi + Gm [p; c1] (T = [Phi, Gm]) and the selected rows
+  // y = Hxx xi + hs s (Hx = [Hxx, hs]), the j-th sample of a block from xi0 is
+  //   y_j = Hxx Phi^j xi0 + sum_{i<j} Hxx Phi^(j-1-i) Gm [p_i; c1_i] + hs s_j,
+  // so every sample of every block comes from two products, O X0 + Tz U, and the block starts
+  // from xi0' = Phi^B xi0 + G U (a product for all blocks, then one N x N step per block).
+  struct Sampled {
+    bool valid = false;
+    double h = 0;
+    Eigen::MatrixXd Hx;    // the rows these were computed for
+    Eigen::MatrixXd O;     // Hxx Phi^j, j = 1..B: (B r) x N
+    Eigen::MatrixXd Tz;    // block (j-1, i) = Hxx Phi^(j-1-i) Gm for i < j: (B r) x 2B
+    Eigen::MatrixXd G;     // block i = Phi^(B-1-i) Gm: N x 2B
+    Eigen::MatrixXd PhiB;  // Phi^B
+  } sampled;
+  Eigen::MatrixXd sU, sX0, sGU, sY;
 
   void Generator(double h, bool sinusoid, double omega) { InputGeneratorStep(Acl, bcl, h, sinusoid, omega, &M); }
 
@@ -171,6 +192,7 @@ struct ExactSimulator::Cache {
     next_partial = 0;
     row_used = 0;
     step_h = -1;
+    sampled.valid = false;
     key_Acl = Acl;
     key_bcl = bcl;
   }
@@ -301,8 +323,14 @@ void FillInput(const road::Signal& input, Trajectory* traj) {
       continue;
     }
     while (piece + 1 < P && pieces[piece + 1].start_s <= t) ++piece;
-    traj->s(k) = road::PieceValue(pieces[piece], t);
-    traj->ds(k) = road::PieceDerivative(pieces[piece], t);
+    const road::SignalPiece& p = pieces[piece];
+    if (p.amplitude == 0) {  // road::PieceValue / PieceDerivative of a polynomial piece, inline
+      traj->s(k) = p.c0 + p.c1 * (t - p.start_s);
+      traj->ds(k) = p.c1;
+    } else {
+      traj->s(k) = road::PieceValue(p, t);
+      traj->ds(k) = road::PieceDerivative(p, t);
+    }
   }
 }
 
@@ -613,12 +641,119 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     sample(k);
     return finite;
   };
+  // A sampled road (Cache::Sampled): the n pieces of one grid step each from sample k, in
+  // blocks; samples k+1 .. k+n, xi ends at t_{k+n}.
+  const int P = static_cast<int>(pieces.size());
+  const double eps = 1e-9 * dt;
+  auto stretch = [&](int k, int piece, bool* go_on) -> int {
+    if (P - piece <= kMinStretch) return 0;
+    int n = 0;
+    while (k + n + 1 < K && piece + n + 1 < P) {
+      const road::SignalPiece& p = pieces[piece + n];
+      if (p.amplitude != 0 || std::abs(traj->t(k + n + 1) - traj->t(k + n) - dt) > eps ||
+          std::abs(pieces[piece + n + 1].start_s - traj->t(k + n + 1)) > eps)
+        break;
+      ++n;
+    }
+    if (n < kMinStretch) return 0;
+    constexpr int B = kSampledBlock;
+    if (c.step_h != dt) {
+      c.Compute(dt, false, 0.0, false, &c.step);
+      c.step_h = dt;
+    }
+    const int r = ry + ru;
+    Cache::Sampled& z = c.sampled;
+    if (!z.valid || z.h != dt || z.Hx.rows() != c.Hx.rows() || z.Hx != c.Hx) {
+      const Eigen::MatrixXd Phi = c.step.T.leftCols(N), Gm = c.step.T.middleCols(N, 2);
+      const Eigen::MatrixXd Hxx = c.Hx.leftCols(N);
+      z.O.resize(static_cast<Eigen::Index>(B) * r, N);
+      std::vector<Eigen::MatrixXd> M(B);  // Hxx Phi^d Gm
+      Eigen::MatrixXd Od = Hxx, On;
+      for (int d = 0; d < B; ++d) {
+        M[d].noalias() = Od * Gm;
+        On.noalias() = Od * Phi;
+        Od.swap(On);
+        z.O.middleRows(static_cast<Eigen::Index>(d) * r, r) = Od;  // Hxx Phi^(d+1)
+      }
+      z.Tz.setZero(static_cast<Eigen::Index>(B) * r, 2 * B);
+      for (int j = 1; j <= B; ++j)
+        for (int i = 0; i < j; ++i) z.Tz.block(static_cast<Eigen::Index>(j - 1) * r, 2 * i, r, 2) = M[j - 1 - i];
+      z.G.resize(N, 2 * B);
+      Eigen::MatrixXd Pd = Gm, Pn;  // Phi^d Gm
+      for (int d = 0; d < B; ++d) {
+        z.G.middleCols(2 * (B - 1 - d), 2) = Pd;
+        Pn.noalias() = Phi * Pd;
+        Pd.swap(Pn);
+      }
+      z.PhiB = Eigen::MatrixXd::Identity(N, N);
+      for (int d = 0; d < B; ++d) z.PhiB = (Phi * z.PhiB).eval();
+      z.Hx = c.Hx;
+      z.h = dt;
+      z.valid = true;
+    }
+    // Inputs of every step, a column per block (zero beyond the stretch).
+    const int nb = (n + B - 1) / B;
+    c.sU.resize(2 * B, nb);
+    if (n % B) c.sU.col(nb - 1).setZero();
+    {
+      double* u = c.sU.data();  // column-major: step j at 2 j
+      const double* t = traj->t.data() + k;
+      const road::SignalPiece* p = pieces.data() + piece;
+      for (int j = 0; j < n; ++j) {
+        u[2 * j] = p[j].c0 + p[j].c1 * (t[j] - p[j].start_s);
+        u[2 * j + 1] = p[j].c1;
+      }
+    }
+    c.sGU.noalias() = z.G * c.sU;
+    c.sX0.resize(N, nb);
+    c.sX0.col(0) = xi;
+    for (int b = 1; b < nb; ++b) c.sX0.col(b).noalias() = z.PhiB * c.sX0.col(b - 1) + c.sGU.col(b - 1);
+    c.sY.noalias() = z.O * c.sX0;
+    c.sY.noalias() += z.Tz * c.sU;
+    // Sample k + j is held by piece + j (polynomial: s = c0 + c1 (t - start)); the stacked
+    // samples are contiguous, r numbers each.
+    {
+      const double* hs = c.Hx.data() + static_cast<Eigen::Index>(N) * r;
+      const double* col = c.sY.data();
+      const double* t = traj->t.data() + k;
+      const road::SignalPiece* p = pieces.data() + piece;
+      double* y = traj->Y.data() + static_cast<Eigen::Index>(k) * ry;
+      double* u = traj->U.data() + static_cast<Eigen::Index>(k) * ru;
+      for (int j = 1; j <= n; ++j) {
+        const double sv = p[j].c0 + p[j].c1 * (t[j] - p[j].start_s);
+        const double* v = col + static_cast<Eigen::Index>(j - 1) * r;
+        for (int i = 0; i < ry; ++i) y[static_cast<Eigen::Index>(j) * ry + i] = v[i] + hs[i] * sv;
+        for (int i = 0; i < ru; ++i) u[static_cast<Eigen::Index>(j) * ru + i] = v[ry + i] + hs[ry + i] * sv;
+      }
+    }
+    hold = piece + n;
+    // The state at t_{k+n}: from the last block's start, its remaining steps one by one.
+    xi = c.sX0.col(nb - 1);
+    const double* T = c.step.T.data();
+    c.next.resize(N);
+    for (int j = (nb - 1) * B; j < n; ++j) {
+      const road::SignalPiece& p = pieces[piece + j];
+      const double pv = p.c0 + p.c1 * (traj->t(k + j) - p.start_s);
+      const double* x = xi.data();
+      double* xn = c.next.data();
+      for (int i = 0; i < N; ++i) {
+        double acc = T[N * N + i] * pv + T[(N + 1) * N + i] * p.c1;
+        for (int m2 = 0; m2 < N; ++m2) acc += T[m2 * N + i] * x[m2];
+        xn[i] = acc;
+      }
+      xi.swap(c.next);
+    }
+    finite = xi.allFinite() && c.sY.allFinite();
+    st.steps += n;
+    *go_on = finite;
+    return n;
+  };
   WallClock clock(options.max_wall_time_s, 64);
   bool timed_out = false;
   auto stop = [&](int) { return timed_out = clock.Over(); };
   sample(0);
-  const int k = walk::WalkGrid(traj->t, dt, pieces, input.pieces().empty() ? 0 : input.PieceAt(0), stop, run,
-                               partial, reached);
+  const int k = walk::WalkGridStretches(traj->t, dt, pieces, input.pieces().empty() ? 0 : input.PieceAt(0), stop,
+                                        stretch, run, partial, reached);
   if (timed_out) {
     clock.Stopped("exact", traj->t(k), options.horizon_s, &st);
     if (ry > 0) traj->Y.rightCols(K - k - 1).setConstant(NAN);

@@ -68,9 +68,15 @@ inline int FullSteps(const Eigen::VectorXd& t, int k, double dt, double eps, dou
 //   void partial(double t, double h, int piece)   one step of length h from t inside `piece`
 //   bool reached(int k)                    sample k reached by partial steps; false stops
 // Returns the last sample reached (K - 1 unless stopped).
-template <typename Stop, typename Run, typename Partial, typename Reached>
-int WalkGrid(const Eigen::VectorXd& t, double dt, const std::vector<road::SignalPiece>& pieces, int piece,
-             Stop&& stop, Run&& run, Partial&& partial, Reached&& reached) {
+// With `stretch` as well:
+//   int stretch(int k, int piece, bool* go_on)   the n >= 0 grid steps from sample k it took at
+//                                          once, over pieces piece .. piece + n - 1 (a sampled
+//                                          road: one piece per grid step, piece + j holding
+//                                          sample k + j); sample k + n is then in piece + n.
+//                                          0 leaves them to run; *go_on = false stops the walk.
+template <typename Stop, typename Stretch, typename Run, typename Partial, typename Reached>
+int WalkGridStretches(const Eigen::VectorXd& t, double dt, const std::vector<road::SignalPiece>& pieces, int piece,
+                      Stop&& stop, Stretch&& stretch, Run&& run, Partial&& partial, Reached&& reached) {
   const int K = static_cast<int>(t.size());
   const int P = static_cast<int>(pieces.size());
   const double eps = 1e-9 * dt;
@@ -79,6 +85,16 @@ int WalkGrid(const Eigen::VectorXd& t, double dt, const std::vector<road::Signal
     if (stop(k)) return k;
     const double brk0 = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
     if (brk0 <= t(k) + eps) { ++piece; continue; }
+    if (brk0 < t(k) + 1.5 * dt) {
+      bool go_on = true;
+      const int n = stretch(k, piece, &go_on);
+      if (n > 0) {
+        k += n;
+        piece += n;
+        if (!go_on) return k;
+        continue;
+      }
+    }
     const int L = FullSteps(t, k, dt, eps, brk0);
     if (L > 0) {
       const bool go_on = run(k, L, piece);
@@ -105,6 +121,12 @@ int WalkGrid(const Eigen::VectorXd& t, double dt, const std::vector<road::Signal
     if (!reached(k)) return k;
   }
   return k;
+}
+
+template <typename Stop, typename Run, typename Partial, typename Reached>
+int WalkGrid(const Eigen::VectorXd& t, double dt, const std::vector<road::SignalPiece>& pieces, int piece,
+             Stop&& stop, Run&& run, Partial&& partial, Reached&& reached) {
+  return WalkGridStretches(t, dt, pieces, piece, stop, [](int, int, bool*) { return 0; }, run, partial, reached);
 }
 
 }  // namespace gaintune::sim::walk

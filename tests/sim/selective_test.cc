@@ -116,6 +116,50 @@ TEST(SelectiveExact, OffGridBreakpointsSinusoidsAndDerivativeTerms) {
   EXPECT_EQ(part.U.size(), 0);  // not asked, linear loop
 }
 
+TEST(SelectiveExact, SampledRoadStretchesMatchTheFullPathAtTheirEnds) {
+  // A sampled road is taken in blocks of one-step pieces (the stretch path of SimulateRows).
+  // Its ends: a quiet road until 0.1005 s (off the grid), knots on the grid every 1 ms from
+  // 0.2 s to 1.2 s, constant after; and the same knots 0.3 ms off the grid (no stretch: partial
+  // steps). Both against the full-state path, every row and the control.
+  const Problem pr = testing::LoadProblem("problems/kubota-m110x.json");
+  Eigen::MatrixXd K(1, 5);
+  K << 250, 500, 300, 200, 150;
+  const auto L = sim::BuildLoop(pr.plant, pr.controller, K, {sim::ChannelKind::kDisturbance, 0});
+  for (const double offset : {0.0, 3e-4}) {
+    SCOPED_TRACE("offset " + std::to_string(offset));
+    std::vector<double> times = {0.0, 0.1005}, values = {0.0, 0.0};
+    double v = 0;
+    for (int k = 0; k <= 1000; ++k) {
+      times.push_back(0.2 + 1e-3 * k + offset);
+      values.push_back(v);
+      v = 0.02 * std::sin(0.05 * k) + 0.003 * std::sin(1.3 * k);
+    }
+    const road::Signal input = road::PiecewiseLinearInput(times, values);
+    sim::SimulationOptions o;
+    o.horizon_s = 1.6;
+    o.output_step_s = 1e-3;
+    o.engine = sim::Engine::kExact;
+    sim::Simulator a, b;
+    sim::Trajectory full, part;
+    ASSERT_TRUE(a.Simulate(L, input, o, &full).ok);
+    sim::OutputSelection sel;
+    for (int r = 0; r < L.num_rows(); ++r) sel.rows.push_back(r);
+    sel.control = true;
+    for (int pass = 0; pass < 2; ++pass) {  // the second reuses the cached blocks
+      const auto st = b.Simulate(L, input, o, &part, &sel);
+      ASSERT_TRUE(st.ok) << st.message;
+      for (int r = 0; r < L.num_rows(); ++r) {
+        const double scale = std::max(full.Y.row(r).cwiseAbs().maxCoeff(), 1e-300);
+        EXPECT_LE((part.Y.row(r) - full.Y.row(r)).cwiseAbs().maxCoeff() / scale, 1e-11) << L.row_names[r];
+      }
+      const double uscale = std::max(full.U.cwiseAbs().maxCoeff(), 1e-300);
+      EXPECT_LE((part.U - full.U).cwiseAbs().maxCoeff() / uscale, 1e-11);
+    }
+    // The road moved the loop: not a comparison of zeros.
+    EXPECT_GT(full.Y.row(pr.roles.suspension_deflection).cwiseAbs().maxCoeff(), 1e-3);
+  }
+}
+
 TEST(SelectiveExact, SaturatedLoopFallsBackToCvodeWithTheSameRows) {
   const Problem pr = testing::LoadProblem("problems/kubota-m110x.json");
   Eigen::MatrixXd K(1, 5);
