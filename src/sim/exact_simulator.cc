@@ -556,28 +556,37 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
   // L full grid steps from sample k (state xi at t_k) inside piece `piece`: samples k+1..k+L
   // from one product per output kind; xi ends at t_{k+L}.
   bool finite = true;
+  // The grid step exponential of a polynomial piece (short runs, sampled roads).
+  auto ensure_step = [&]() {
+    if (c.step_h != dt) {
+      c.Compute(dt, false, 0.0, false, &c.step);
+      c.step_h = dt;
+    }
+  };
+  // One grid step from sample k inside polynomial piece p: xi+ = T [xi; p(t_k); c1], plain loops
+  // (at these sizes Eigen's dynamic products cost more in dispatch than in flops).
+  auto step_once = [&](const road::SignalPiece& p, int k) {
+    const double* T = c.step.T.data();
+    const double pv = p.c0 + p.c1 * (traj->t(k) - p.start_s);
+    c.next.resize(N);
+    const double* x = xi.data();
+    double* xn = c.next.data();
+    for (int i = 0; i < N; ++i) {
+      double acc = T[N * N + i] * pv + T[(N + 1) * N + i] * p.c1;
+      for (int m2 = 0; m2 < N; ++m2) acc += T[m2 * N + i] * x[m2];
+      xn[i] = acc;
+    }
+    xi.swap(c.next);
+  };
   auto steps = [&](int k, int L, int piece) {
     const road::SignalPiece& p = pieces[piece];
     const bool sinusoid = p.amplitude != 0;
     if (!sinusoid && L < kShortRun) {
       // A short run of a polynomial piece (a sampled profile has a knot at every sample): step
       // by step with one exponential, xi+ = T [xi; p; c1], plain loops.
-      if (c.step_h != dt) {
-        c.Compute(dt, false, 0.0, false, &c.step);
-        c.step_h = dt;
-      }
-      const double* T = c.step.T.data();
-      c.next.resize(N);
+      ensure_step();
       for (int j = 0; j < L; ++j) {
-        const double pv = p.c0 + p.c1 * (traj->t(k + j) - p.start_s);
-        const double* x = xi.data();
-        double* xn = c.next.data();
-        for (int i = 0; i < N; ++i) {
-          double acc = T[N * N + i] * pv + T[(N + 1) * N + i] * p.c1;
-          for (int m2 = 0; m2 < N; ++m2) acc += T[m2 * N + i] * x[m2];
-          xn[i] = acc;
-        }
-        xi.swap(c.next);
+        step_once(p, k + j);
         sample(k + j + 1);
       }
       finite = xi.allFinite();
@@ -657,10 +666,7 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     }
     if (n < kMinStretch) return 0;
     constexpr int B = kSampledBlock;
-    if (c.step_h != dt) {
-      c.Compute(dt, false, 0.0, false, &c.step);
-      c.step_h = dt;
-    }
+    ensure_step();
     const int r = ry + ru;
     Cache::Sampled& z = c.sampled;
     if (!z.valid || z.h != dt || z.Hx.rows() != c.Hx.rows() || z.Hx != c.Hx) {
@@ -729,20 +735,7 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     hold = piece + n;
     // The state at t_{k+n}: from the last block's start, its remaining steps one by one.
     xi = c.sX0.col(nb - 1);
-    const double* T = c.step.T.data();
-    c.next.resize(N);
-    for (int j = (nb - 1) * B; j < n; ++j) {
-      const road::SignalPiece& p = pieces[piece + j];
-      const double pv = p.c0 + p.c1 * (traj->t(k + j) - p.start_s);
-      const double* x = xi.data();
-      double* xn = c.next.data();
-      for (int i = 0; i < N; ++i) {
-        double acc = T[N * N + i] * pv + T[(N + 1) * N + i] * p.c1;
-        for (int m2 = 0; m2 < N; ++m2) acc += T[m2 * N + i] * x[m2];
-        xn[i] = acc;
-      }
-      xi.swap(c.next);
-    }
+    for (int j = (nb - 1) * B; j < n; ++j) step_once(pieces[piece + j], k + j);
     finite = xi.allFinite() && c.sY.allFinite();
     st.steps += n;
     *go_on = finite;
