@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "gaintune/core/evaluation.h"
 #include "gaintune/core/problem.h"
 #include "gaintune/io/problem_file.h"
 #include "gaintune/plant/state_space.h"
@@ -92,6 +93,28 @@ inline CommandOutput RunCommand(const std::string& cmd) {
 // Relative difference with a floor, for comparing a computed value with a reference.
 inline double RelDiff(double a, double b, double floor = 1e-300) {
   return std::abs(a - b) / std::max({std::abs(a), std::abs(b), floor});
+}
+
+// A problem (JSON) and its design "k" evaluated with trajectories kept, every scenario on `engine`.
+struct DesignRun {
+  Problem problem;
+  DesignResult design;
+};
+inline DesignRun EvaluateDesignK(const nlohmann::json& problem_json, sim::Engine engine = sim::Engine::kAuto) {
+  DesignRun r{io::ParseProblem(problem_json.dump(), "."), {}};
+  for (Scenario& sc : r.problem.scenarios) sc.simulation.engine = engine;
+  Evaluator ev(r.problem);
+  EvaluationOptions o;
+  o.keep_trajectories = true;
+  r.design = ev.Evaluate("k", "given", r.problem.FindDesign("k")->K, o);
+  return r;
+}
+
+// Largest |x| of a JSON array of numbers (0 when empty).
+inline double MaxAbsOf(const nlohmann::json& v) {
+  double m = 0;
+  for (const auto& x : v) m = std::max(m, std::abs(x.get<double>()));
+  return m;
 }
 
 }  // namespace gaintune::testing

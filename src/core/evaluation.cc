@@ -31,14 +31,21 @@ std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_fina
   }
   Eigen::MatrixXd M = L.discrete ? Eigen::MatrixXd(Eigen::MatrixXd::Identity(Acl.rows(), Acl.cols()) - Acl)
                                  : Eigen::MatrixXd(-Acl);
+  // A loop with two inputs (a half car's two roads in one run): both end at s_final.
+  const bool two = L.two_inputs();
+  if (two) {
+    bcl += L.b0_2 + L.Bu * L.du_2;
+    dcl += L.d0_2 + L.Du * L.du_2;
+  }
   const Eigen::VectorXd xi = M.partialPivLu().solve(bcl * s_final);
   if (L.nonlinear()) {
-    const Eigen::VectorXd u = L.Cu * xi + L.du * s_final;
+    Eigen::VectorXd u = L.Cu * xi + L.du * s_final;
+    if (two) u += L.du_2 * s_final;
     if (L.saturates() && (u.cwiseAbs().array() > L.umax.array()).any()) return std::nullopt;
     // A force element beyond its bound in steady state (a wheel that stays off the ground, a
     // suspension resting on its stop): not the linear loop's steady state.
     for (const sim::LoopElement& e : L.elements) {
-      const double v = e.c.dot(xi) + e.eu.dot(u) + e.d * s_final;
+      const double v = e.c.dot(xi) + e.eu.dot(u) + (e.d + e.d_2) * s_final;
       if (v > e.hi || v < e.lo) return std::nullopt;
     }
   }
@@ -79,12 +86,20 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   const bool comfort = options.comfort && roles.body_acceleration >= 0 && !P.is_discrete();
   const bool seat = options.seat_comfort && L.seat_acceleration_row >= 0;
   AppendComfortRows(problem_, wk_, comfort, seat, &L);
-  // A delayed second channel (a half car's rear road): the same loop driven on that channel, its
-  // response added to the first channel's (the loader admits only linear loops here).
+  // A delayed second channel (a half car's rear road): the same loop driven on that channel. A
+  // linear loop's response to it is added to the first channel's (each on the exact engine); a
+  // nonlinear loop (actuator limit, rate limit, lift-off, bump stops) takes both roads in one
+  // CVODE run, as its second input.
   std::optional<sim::LoopModel> L2;
+  const road::Signal* second = nullptr;
   if (sc.delayed) {
     L2 = sim::BuildLoop(P, problem_.controller, K, sc.delayed->channel);
     AppendComfortRows(problem_, wk_, comfort, seat, &*L2);
+    if (L.nonlinear()) {
+      sim::AddSecondInput(&L, *L2);
+      L2.reset();
+      second = &sc.delayed->input;
+    }
   }
   out->weighted_acceleration_row = L.weighted_acceleration_row;
   out->seat_acceleration_row = L.seat_acceleration_row;
@@ -96,7 +111,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
     selection_.control = options.control;
   }
   const sim::OutputSelection* sel = options.selective ? &selection_ : nullptr;
-  out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel);
+  out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel, second);
   if (L2) AddDelayedResponse(&delayed_simulator_, *L2, sc, sc.simulation, sel, &out->status, &out->trajectory);
   const bool rms = options.rms || !options.selective;
   const sim::LoopModel* delayed = L2 ? &*L2 : nullptr;
@@ -269,16 +284,20 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const sim::LoopM
       const double W = roles.rear_static_tyre_load_N;
       worst(&out->max_tyre_load_ratio, peak / W, true);
       const Eigen::VectorXd load = tr.Y.row(tr.RowIndex(roles.rear_dynamic_tyre_force)).transpose().array() + W;
-      worst(&out->min_tyre_load_N, load.minCoeff(), false);
-      worst(&out->airborne_time_s, NegativeTime(tr.t, load), true);
+      const int contact = roles.rear_tyre_contact_element;
+      worst(&out->min_tyre_load_N, contact >= 0 ? std::max(0.0, load.minCoeff()) : load.minCoeff(), false);
+      worst(&out->airborne_time_s,
+            contact >= 0 ? out->status.element_clipped_time_s.at(contact) : NegativeTime(tr.t, load), true);
     }
   }
+  // Every engine that runs a loop with elements reports their time at a bound (the exact
+  // engine only while none is reached: 0; CVODE between its located switches).
+  if (computed(roles.rear_suspension_deflection) && roles.rear_bump_stop_element >= 0)
+    worst(&out->time_on_stop_s, out->status.element_clipped_time_s.at(roles.rear_bump_stop_element), true);
   if (computed(roles.suspension_deflection)) {
     worst(&out->max_suspension_travel_m, out->outputs[roles.suspension_deflection].peak, true);
-    // Every engine that runs a loop with elements reports their time at a bound (the exact
-    // engine only while none is reached: 0; CVODE between its located switches).
-    const int stop = L.ElementIndex(plant::ElementKind::kBumpStop);
-    if (stop >= 0) out->time_on_stop_s = out->status.element_clipped_time_s.at(stop);
+    if (roles.bump_stop_element >= 0)
+      worst(&out->time_on_stop_s, out->status.element_clipped_time_s.at(roles.bump_stop_element), true);
   }
   if (computed(roles.dynamic_tyre_force)) {
     const double peak = out->outputs[roles.dynamic_tyre_force].peak;
@@ -286,7 +305,7 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const sim::LoopM
     if (roles.static_tyre_load_N > 0) {
       worst(&out->max_tyre_load_ratio, peak / roles.static_tyre_load_N, true);
       const auto load = tr.Y.row(tr.RowIndex(roles.dynamic_tyre_force)).array() + roles.static_tyre_load_N;
-      const int contact = L.ElementIndex(plant::ElementKind::kTyreContact);
+      const int contact = roles.tyre_contact_element;
       // A tyre that lifts off carries no less than zero (the sum Fs + g(v) rounds to 1e-10 N).
       worst(&out->min_tyre_load_N, contact >= 0 ? std::max(0.0, load.minCoeff()) : load.minCoeff(), false);
       // With lift-off: the time between the located lift-off and touch-down; on the linear

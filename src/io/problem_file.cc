@@ -130,6 +130,23 @@ plant::HalfCarParams ReadHalfCar(const JsonNode& params) {
   return p;
 }
 
+// A bump stop: {compression_m, extension_m (at least one), stiffness_N_per_m, description}.
+struct BumpStop {
+  double compression_m = INFINITY, extension_m = INFINITY, stiffness_N_per_m = 0;
+};
+BumpStop ReadBumpStop(const JsonNode& bs) {
+  if (!bs.is_object()) bs.Fail("must be an object, got " + TypeName(bs.json()));
+  bs.ExpectObject({"compression_m", "extension_m", "stiffness_N_per_m", "description"});
+  bs.String("description", std::string());
+  if (!bs.Has("compression_m") && !bs.Has("extension_m"))
+    bs.Fail("needs \"compression_m\" or \"extension_m\" (the free travel to the stop)");
+  BumpStop stop;
+  stop.compression_m = bs.Has("compression_m") ? bs.Positive("compression_m") : INFINITY;
+  stop.extension_m = bs.Has("extension_m") ? bs.Positive("extension_m") : INFINITY;
+  stop.stiffness_N_per_m = bs.Positive("stiffness_N_per_m");
+  return stop;
+}
+
 // /controller/actuator: a first-order lag (time_constant_s, or bandwidth_Hz: tau = 1 / (2 pi f))
 // and a force rate limit, each a number (every actuator) or one entry per actuator.
 void ReadActuator(const JsonNode& ac, const plant::StateSpace& P, sim::ControllerStructure* c) {
@@ -719,7 +736,7 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
       if (pr.plant.elements.empty() ||
           std::none_of(pr.plant.elements.begin(), pr.plant.elements.end(),
                        [](const plant::ClipElement& e) { return e.kind == plant::ElementKind::kBumpStop; }))
-        n.At("metric").FailValue("needs a quarter_car plant with a bump_stop");
+        n.At("metric").FailValue("needs a plant with a bump_stop (plant.bump_stop)");
       break;
     case MetricRole::kRateLimit:
       if (pr.controller.max_force_rate_N_per_s.size() == 0 ||
@@ -727,7 +744,7 @@ MetricRef ReadMetricRef(const JsonNode& n, const Problem& pr) {
         n.At("metric").FailValue("needs a force rate limit (controller.actuator.max_rate_N_per_s)");
       break;
     case MetricRole::kSeat:
-      if (!pr.plant.seat) n.At("metric").FailValue("needs a quarter_car plant with a seat (plant.seat)");
+      if (!pr.plant.seat) n.At("metric").FailValue("needs a plant with a seat (plant.seat)");
       break;
   }
   return r;
@@ -999,23 +1016,41 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
     // a bump stop beyond the free travel.
     pr.quarter_car->tyre_lift_off = pl.Bool("tyre_lift_off", false);
     if (auto bs = pl.Get("bump_stop")) {
-      if (!bs->is_object()) bs->Fail("must be an object, got " + TypeName(bs->json()));
-      bs->ExpectObject({"compression_m", "extension_m", "stiffness_N_per_m", "description"});
-      bs->String("description", std::string());
-      if (!bs->Has("compression_m") && !bs->Has("extension_m"))
-        bs->Fail("needs \"compression_m\" or \"extension_m\" (the free travel to the stop)");
-      pr.quarter_car->bump_stop_compression_m = bs->Has("compression_m") ? bs->Positive("compression_m") : INFINITY;
-      pr.quarter_car->bump_stop_extension_m = bs->Has("extension_m") ? bs->Positive("extension_m") : INFINITY;
-      pr.quarter_car->bump_stop_stiffness_N_per_m = bs->Positive("stiffness_N_per_m");
+      const BumpStop stop = ReadBumpStop(*bs);
+      pr.quarter_car->bump_stop_compression_m = stop.compression_m;
+      pr.quarter_car->bump_stop_extension_m = stop.extension_m;
+      pr.quarter_car->bump_stop_stiffness_N_per_m = stop.stiffness_N_per_m;
     }
     if (auto seat = pl.Get("seat")) pr.quarter_car->seat = ReadSeat(*seat);
     pr.plant = plant::QuarterCarModel(*pr.quarter_car);
     pr.roles = plant::QuarterCarRoles(*pr.quarter_car, pr.plant);
   } else if (pr.plant_type == PlantType::kHalfCar) {
-    pl.ExpectObject({"type", "description", "source", "params", "seat"});
+    pl.ExpectObject({"type", "description", "source", "params", "tyre_lift_off", "bump_stop", "seat"});
     pl.String("description", std::string());
     pl.String("source", std::string());
     pr.half_car = ReadHalfCar(pl.At("params"));
+    // Nonlinear elements of the half car (plant::HalfCarParams): both tyres lift off, and a
+    // bump stop at each axle, the same at both ({compression_m, ...}) or per axle
+    // ({"front": {...}, "rear": {...}}, either may be left out).
+    pr.half_car->tyre_lift_off = pl.Bool("tyre_lift_off", false);
+    if (auto bs = pl.Get("bump_stop")) {
+      if (!bs->is_object()) bs->Fail("must be an object, got " + TypeName(bs->json()));
+      auto set = [](const BumpStop& stop, plant::AxleParams* axle) {
+        axle->bump_stop_compression_m = stop.compression_m;
+        axle->bump_stop_extension_m = stop.extension_m;
+        axle->bump_stop_stiffness_N_per_m = stop.stiffness_N_per_m;
+      };
+      if (bs->Has("front") || bs->Has("rear")) {
+        bs->ExpectObject({"front", "rear", "description"});
+        bs->String("description", std::string());
+        if (auto fr = bs->Get("front")) set(ReadBumpStop(*fr), &pr.half_car->front);
+        if (auto re = bs->Get("rear")) set(ReadBumpStop(*re), &pr.half_car->rear);
+      } else {
+        const BumpStop stop = ReadBumpStop(*bs);
+        set(stop, &pr.half_car->front);
+        set(stop, &pr.half_car->rear);
+      }
+    }
     if (auto seat = pl.Get("seat")) pr.half_car->seat = ReadSeat(*seat);
     if (!pr.half_car->seat && pl.At("params").Has("seat_position_m"))
       pl.At("params").At("seat_position_m").Fail("places a seat: needs /plant/seat");
@@ -1209,18 +1244,6 @@ Problem ParseProblem(const std::string& text, const std::string& base_dir, const
   if (auto rq = root.Get("requirements")) pr.requirements = ReadRequirements(*rq, pr);
   if (pr.uncertainty && pr.requirements.objective.empty())
     root.At("uncertainty").Fail("a Monte Carlo report needs /requirements (its yield is the share of samples meeting them)");
-  // A delayed channel is added by superposition: the loop must be linear in its inputs.
-  for (size_t i = 0; i < pr.scenarios.size(); ++i) {
-    if (!pr.scenarios[i].delayed) continue;
-    const std::string why = "scenario " + pr.scenarios[i].name + " drives front_road and, delayed, rear_road: "
-                            "the two responses are added, which needs a linear loop";
-    if (pr.controller.max_force.size() > 0) root.At("controller").At("max_force_N").Fail(why + " (no actuator limit; "
-                                            "constrain peak_control_N instead)");
-    const auto& rate = pr.controller.max_force_rate_N_per_s;
-    if (rate.size() > 0 && rate.array().isFinite().any())
-      root.At("controller").At("actuator").At("max_rate_N_per_s").Fail(why + " (no force rate limit)");
-    break;
-  }
   for (size_t i = 0; i < pr.designs.size(); ++i) {
     if (pr.designs[i].tune && pr.designs[i].tune->algorithm == "ipopt" && pr.plant_type == PlantType::kHalfCar)
       root.At("designs").Index(i).At("algorithm").FailValue(

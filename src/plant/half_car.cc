@@ -24,6 +24,13 @@ void RequireAxle(const AxleParams& p, const std::string& axle) {
           axle + ".tyre_stiffness_N_per_m", p.tyre_stiffness_N_per_m, "> 0");
   Require(std::isfinite(p.tyre_damping_Ns_per_m) && p.tyre_damping_Ns_per_m >= 0,
           axle + ".tyre_damping_Ns_per_m", p.tyre_damping_Ns_per_m, ">= 0");
+  Require(std::isfinite(p.bump_stop_stiffness_N_per_m) && p.bump_stop_stiffness_N_per_m >= 0,
+          axle + ".bump_stop_stiffness_N_per_m", p.bump_stop_stiffness_N_per_m, ">= 0");
+  Require(p.bump_stop_compression_m > 0, axle + ".bump_stop_compression_m", p.bump_stop_compression_m, "> 0");
+  Require(p.bump_stop_extension_m > 0, axle + ".bump_stop_extension_m", p.bump_stop_extension_m, "> 0");
+  if (p.bump_stop_stiffness_N_per_m > 0)
+    Require(std::isfinite(p.bump_stop_compression_m) || std::isfinite(p.bump_stop_extension_m),
+            axle + ".bump_stop_compression_m", p.bump_stop_compression_m, "finite (or the extension) for a bump stop");
 }
 }  // namespace
 
@@ -180,6 +187,39 @@ StateSpace HalfCarModel(const HalfCarParams& p) {
     at.output_force(s.OutputIndex("pitch_acceleration")) = xs / I;
     s.seat = at;
   }
+  // Force elements, per axle i (0 front, 1 rear).
+  const char* axle_names[2] = {"front", "rear"};
+  const AxleParams* axles[2] = {&f, &r};
+  const double static_loads[2] = {p.front_static_load_N(), p.rear_static_load_N()};
+  if (p.tyre_lift_off)
+    for (int i = 0; i < 2; ++i) {
+      ClipElement e;
+      e.kind = ElementKind::kTyreContact;
+      e.name = std::string(axle_names[i]) + "_tyre_contact";
+      e.output = s.OutputIndex(std::string(axle_names[i]) + "_dynamic_tyre_force");
+      Eigen::Matrix<double, 8, 1> wq = Eigen::Matrix<double, 8, 1>::Zero();
+      wq(i == 0 ? 5 : 7) = 1 / axles[i]->unsprung_mass_kg;  // the tyre force acts on the wheel
+      e.b = T * wq;
+      e.f = Eigen::VectorXd::Zero(q);
+      e.f(e.output) = 1;
+      e.lo = -static_loads[i];
+      s.elements.push_back(e);
+    }
+  for (int i = 0; i < 2; ++i) {
+    const AxleParams& ax = *axles[i];
+    if (!(ax.bump_stop_stiffness_N_per_m > 0)) continue;
+    ClipElement e;
+    e.kind = ElementKind::kBumpStop;
+    e.name = std::string(axle_names[i]) + "_bump_stop";
+    e.output = s.OutputIndex(std::string(axle_names[i]) + "_suspension_deflection");
+    const double ks = ax.bump_stop_stiffness_N_per_m;
+    e.b = ks * s.B.col(i);  // a body-wheel force at the axle, as its actuator's
+    e.f = ks * s.D.col(i);
+    e.f(s.OutputIndex(std::string(axle_names[i]) + "_control_force")) = 0;  // not the actuator's force
+    e.lo = -ax.bump_stop_compression_m;
+    e.hi = ax.bump_stop_extension_m;
+    s.elements.push_back(e);
+  }
   s.Complete();
   return s;
 }
@@ -193,6 +233,14 @@ SuspensionRoles HalfCarRoles(const HalfCarParams& p, const StateSpace& model) {
   r.rear_suspension_deflection = model.OutputIndex("rear_suspension_deflection");
   r.rear_dynamic_tyre_force = model.OutputIndex("rear_dynamic_tyre_force");
   r.rear_static_tyre_load_N = p.rear_static_load_N();
+  for (size_t j = 0; j < model.elements.size(); ++j) {
+    const std::string& name = model.elements[j].name;
+    const int at = static_cast<int>(j);
+    if (name == "front_tyre_contact") r.tyre_contact_element = at;
+    if (name == "rear_tyre_contact") r.rear_tyre_contact_element = at;
+    if (name == "front_bump_stop") r.bump_stop_element = at;
+    if (name == "rear_bump_stop") r.rear_bump_stop_element = at;
+  }
   return r;
 }
 

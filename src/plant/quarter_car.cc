@@ -142,6 +142,10 @@ SuspensionRoles QuarterCarRoles(const QuarterCarParams& p, const StateSpace& mod
   r.suspension_deflection = model.OutputIndex("suspension_deflection");
   r.dynamic_tyre_force = model.OutputIndex("dynamic_tyre_force");
   r.static_tyre_load_N = CarriedMass(p) * p.gravity_m_per_s2;
+  for (size_t j = 0; j < model.elements.size(); ++j) {
+    if (model.elements[j].kind == ElementKind::kTyreContact) r.tyre_contact_element = static_cast<int>(j);
+    if (model.elements[j].kind == ElementKind::kBumpStop) r.bump_stop_element = static_cast<int>(j);
+  }
   return r;
 }
 

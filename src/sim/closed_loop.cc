@@ -392,8 +392,33 @@ int AppendOutputFilter(LoopModel* L, int row, const Eigen::MatrixXd& A, const Ei
   L->Du = std::move(Du);
   L->d0 = std::move(d0);
   L->d1 = std::move(d1);
+  if (L->two_inputs()) {
+    if (L->d1_2(row) != 0)
+      throw std::invalid_argument("AppendOutputFilter: row '" + L->row_names[row] +
+                                  "' depends on the second input's derivative");
+    L->b0_2.conservativeResize(N + nf);
+    L->b0_2.tail(nf) = B.col(0) * L->d0_2(row);
+    L->d0_2.conservativeResizeLike(Eigen::VectorXd::Zero(R + 1));
+    L->d1_2.conservativeResizeLike(Eigen::VectorXd::Zero(R + 1));
+  }
   L->row_names.push_back(name);
   return R;
+}
+
+void AddSecondInput(LoopModel* L, const LoopModel& other) {
+  if (other.num_states() != L->num_states() || other.num_rows() != L->num_rows() ||
+      other.num_inputs() != L->num_inputs() || other.elements.size() != L->elements.size() ||
+      other.discrete != L->discrete)
+    throw std::invalid_argument("AddSecondInput: the two loops differ in size");
+  if (other.two_inputs()) throw std::invalid_argument("AddSecondInput: the other loop already has two inputs");
+  L->b0_2 = other.b0;
+  L->du_2 = other.du;
+  L->d0_2 = other.d0;
+  L->d1_2 = other.d1;
+  for (size_t j = 0; j < L->elements.size(); ++j) {
+    L->elements[j].d_2 = other.elements[j].d;
+    L->elements[j].d1_2 = other.elements[j].d1;
+  }
 }
 
 void AugmentedPlant(const plant::StateSpace& plant, const ControllerStructure& s, Eigen::MatrixXd* A,

@@ -34,6 +34,7 @@ struct CvodeSimulator::Impl {
   // Per call.
   const LoopModel* model = nullptr;
   const road::SignalPiece* piece = nullptr;
+  const road::SignalPiece* piece2 = nullptr;  // the second input's (two-input loops), else null
   std::vector<int> mode;   // 0 free, +1 at +limit, -1 at -limit
   std::vector<int> emode;  // per force element: 0 free, +1 at hi, -1 at lo
   std::vector<double> clipped_since, clipped_time;  // per element: start of its bound mode, total
@@ -59,11 +60,21 @@ struct CvodeSimulator::Impl {
 
   double Input(double t) const { return road::PieceValue(*piece, t); }
   double InputRate(double t) const { return road::PieceDerivative(*piece, t); }
+  double Input2(double t) const { return piece2 ? road::PieceValue(*piece2, t) : 0.0; }
+  double InputRate2(double t) const { return piece2 ? road::PieceDerivative(*piece2, t) : 0.0; }
+  // The linear control of actuator i at (x, t), before its limit.
+  double LinearControl(int i, const Eigen::Map<const Eigen::VectorXd>& xv, double t) const {
+    const LoopModel& L = *model;
+    double ulin = L.Cu.row(i).dot(xv) + L.du(i) * Input(t);
+    if (piece2) ulin += L.du_2(i) * Input2(t);
+    return ulin;
+  }
 
   // Linear value v of element j at (x, t), with u = Control(x, t) already computed.
-  double ElementValue(int j, const Eigen::Map<const Eigen::VectorXd>& xv, double s, double ds) const {
+  double ElementValue(int j, const Eigen::Map<const Eigen::VectorXd>& xv, double t) const {
     const LoopElement& e = model->elements[j];
-    double v = e.c.dot(xv) + e.d * s + e.d1 * ds;
+    double v = e.c.dot(xv) + e.d * Input(t) + e.d1 * InputRate(t);
+    if (piece2) v += e.d_2 * Input2(t) + e.d1_2 * InputRate2(t);
     if (e.eu.size()) v += e.eu.dot(u);
     return v;
   }
@@ -82,6 +93,7 @@ struct CvodeSimulator::Impl {
     Eigen::Map<const Eigen::VectorXd> xv(x, L.num_states());
     u.noalias() = L.Cu * xv;
     u += L.du * Input(t);
+    if (piece2) u += L.du_2 * Input2(t);
     for (int i = 0; i < L.num_inputs(); ++i)
       if (mode[i] != 0) u(i) = mode[i] * L.umax(i);
   }
@@ -95,14 +107,13 @@ struct CvodeSimulator::Impl {
     Eigen::Map<Eigen::VectorXd> dv(N_VGetArrayPointer(ydot), L.num_states());
     dv.noalias() = L.A0 * xv;
     dv.noalias() += L.Bu * self->u;
-    const double s = self->Input(t);
-    dv += L.b0 * s;
+    dv += L.b0 * self->Input(t);
+    if (self->piece2) dv += L.b0_2 * self->Input2(t);
     if (L.has_elements()) {
-      const double ds = self->InputRate(t);
       for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
         const int md = self->emode[j];
         if (md == 0) continue;
-        const double v = self->ElementValue(j, xv, s, ds);
+        const double v = self->ElementValue(j, xv, t);
         const double bound = md > 0 ? L.elements[j].hi : L.elements[j].lo;
         dv += L.Bw.col(j) * (bound - v);
       }
@@ -136,19 +147,17 @@ struct CvodeSimulator::Impl {
     auto* self = static_cast<Impl*>(data);
     const LoopModel& L = *self->model;
     Eigen::Map<const Eigen::VectorXd> xv(N_VGetArrayPointer(yv), L.num_states());
-    const double s = self->Input(t);
     const int nsat = L.saturates() ? L.num_inputs() : 0;
     for (int i = 0; i < nsat; ++i) {
-      const double ulin = L.Cu.row(i).dot(xv) + L.du(i) * s;
+      const double ulin = self->LinearControl(i, xv, t);
       g[2 * i] = ulin - L.umax(i);
       g[2 * i + 1] = ulin + L.umax(i);
     }
     if (L.has_elements()) {
       self->Control(N_VGetArrayPointer(yv), t);
-      const double ds = self->InputRate(t);
       for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
         const LoopElement& e = L.elements[j];
-        const double v = self->ElementValue(j, xv, s, ds);
+        const double v = self->ElementValue(j, xv, t);
         // An infinite bound is never reached: a constant root function.
         g[2 * nsat + 2 * j] = std::isfinite(e.hi) ? v - e.hi : -1.0;
         g[2 * nsat + 2 * j + 1] = std::isfinite(e.lo) ? v - e.lo : 1.0;
@@ -166,17 +175,15 @@ struct CvodeSimulator::Impl {
     bool changed = false;
     const LoopModel& L = *model;
     Eigen::Map<const Eigen::VectorXd> xv(N_VGetArrayPointer(y), L.num_states());
-    const double s = Input(t);
     if (L.saturates())
       for (int i = 0; i < L.num_inputs(); ++i) {
-        const double ulin = L.Cu.row(i).dot(xv) + L.du(i) * s;
+        const double ulin = LinearControl(i, xv, t);
         mode[i] = ulin > L.umax(i) ? 1 : (ulin < -L.umax(i) ? -1 : 0);
       }
     if (L.has_elements()) {
       Control(N_VGetArrayPointer(y), t);
-      const double ds = InputRate(t);
       for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
-        const double v = ElementValue(j, xv, s, ds);
+        const double v = ElementValue(j, xv, t);
         const int md = v > L.elements[j].hi ? 1 : (v < L.elements[j].lo ? -1 : 0);
         changed = changed || md != emode[j];
         SetElementMode(j, md, t);
@@ -208,21 +215,21 @@ CvodeSimulator::~CvodeSimulator() = default;
 
 SimulationStatus CvodeSimulator::Simulate(const LoopModel& model, const road::Signal& input,
                                           const SimulationOptions& options, Trajectory* traj,
-                                          const OutputSelection* selection) {
-  SimulationStatus st = Run(model, input, options, traj, selection, 0.0);
+                                          const OutputSelection* selection, const road::Signal* second) {
+  SimulationStatus st = Run(model, input, second, options, traj, selection, 0.0);
   // A switch CVODE stepped over (an excursion beyond a bound shorter than a step): run again
   // with steps no longer than a quarter of the output step, so that every switch the output
   // grid can show is located.
   if (st.ok && impl_->missed) {
     const long first = st.steps;
-    st = Run(model, input, options, traj, selection, 0.25 * options.output_step_s);
+    st = Run(model, input, second, options, traj, selection, 0.25 * options.output_step_s);
     st.steps += first;
     st.rerun_for_switches = true;
   }
   return st;
 }
 
-SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal& input,
+SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal& input, const road::Signal* second,
                                      const SimulationOptions& options, Trajectory* traj,
                                      const OutputSelection* selection, double max_step) {
   options.Validate();
@@ -241,6 +248,17 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
       traj->s(k) = input.Value(traj->t(k));
       traj->ds(k) = input.Derivative(traj->t(k));
     }
+    if (second) {
+      traj->s2.resize(K);
+      traj->ds2.resize(K);
+      for (int k = 0; k < K; ++k) {
+        traj->s2(k) = second->Value(traj->t(k));
+        traj->ds2(k) = second->Derivative(traj->t(k));
+      }
+    } else {
+      traj->s2.resize(0);
+      traj->ds2.resize(0);
+    }
     FillOutputs(model, traj, selection);
   };
   auto fail = [&](const std::string& msg, int flag, double t) {
@@ -255,6 +273,9 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
     return st;
   };
   if (model.discrete) return fail("CVODE integrates continuous-time loops only", 0, 0);
+  if (model.two_inputs() != (second != nullptr))
+    return fail(model.two_inputs() ? "a loop with two inputs needs its second input signal"
+                                   : "a second input signal given to a loop with one input", 0, 0);
   const int N = model.num_states();
   const int nsat = model.saturates() ? model.num_inputs() : 0;
   const int nelem = static_cast<int>(model.elements.size());
@@ -287,12 +308,22 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
   im.missed = false;
   im.u.resize(model.num_inputs());
 
-  const double scale = std::max(input.MaxAbs(), 1e-300);
+  const double scale = std::max(second ? std::max(input.MaxAbs(), second->MaxAbs()) : input.MaxAbs(), 1e-300);
   const double atol = options.atol * (std::isfinite(scale) ? scale : 1.0);
   const auto& pieces = input.pieces();
   const int P = static_cast<int>(pieces.size());
   int piece = input.PieceAt(0);
   im.piece = &pieces[piece];
+  // The second input's pieces: its breakpoints are the run's too.
+  const std::vector<road::SignalPiece>* pieces2 = second ? &second->pieces() : nullptr;
+  const int P2 = second ? static_cast<int>(pieces2->size()) : 0;
+  int piece2 = second ? second->PieceAt(0) : -1;
+  im.piece2 = second ? &(*pieces2)[piece2] : nullptr;
+  auto next_break = [&]() {
+    double b = piece + 1 < P ? pieces[piece + 1].start_s : INFINITY;
+    if (second && piece2 + 1 < P2) b = std::min(b, (*pieces2)[piece2 + 1].start_s);
+    return b;
+  };
 
   N_VConst(0.0, im.y);
   if ((flag = CVodeReInit(im.mem, 0.0, im.y)) != CV_SUCCESS) return fail(Call("CVodeReInit", flag), flag, 0);
@@ -369,12 +400,12 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
         // A free element beyond its bound at a sample: the excursion began and ended within one
         // step, so the root finding (signs at step ends) did not see it.
         Eigen::Map<const Eigen::VectorXd> xv(x, N);
-        const double tk = traj->t(filled), sk = im.Input(tk), dsk = im.InputRate(tk);
+        const double tk = traj->t(filled);
         im.Control(x, tk);
         for (int j = 0; j < nelem && !im.missed; ++j) {
           if (im.emode[j] != 0) continue;
           const LoopElement& e = model.elements[j];
-          const double v = im.ElementValue(j, xv, sk, dsk);
+          const double v = im.ElementValue(j, xv, tk);
           // Strictly beyond, as FillOutputs clips the samples: dynamics and outputs agree.
           if (v > e.hi || v < e.lo) im.missed = true;
         }
@@ -386,7 +417,7 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
   // counting calls counts steps over all pieces and restarts; the clock is read every 256.
   const auto started = std::chrono::steady_clock::now();
   long taken = 0;
-  const long max_taken = CvodeStepBound(input, options);
+  const long max_taken = CvodeStepBound(input, options, second);
   auto bound_reached = [&](double at) -> bool {
     std::string why;
     if (taken >= max_taken) {
@@ -420,20 +451,23 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
   // and a step grown long on the quiet road before it would pass over it), next to a constant
   // one (a step grown long on a quiet road, entering a ramp, fails its error test more often
   // than CVODE allows), and every knot of a nonlinear loop (a mode may change there).
-  const bool glide = !model.nonlinear();
+  const bool glide = !model.nonlinear() && !second;
   auto continuous_at = [&](int i) {
     const road::SignalPiece &a = pieces[i - 1], &b = pieces[i];
     if (a.amplitude != 0 || b.amplitude != 0 || a.c1 == 0 || b.c1 == 0) return false;
     const double left = road::PieceValue(a, b.start_s), right = road::PieceValue(b, b.start_s);
     return std::abs(right - left) <= 1e-12 * scale;
   };
+  // Enters the pieces that start at the breakpoint brk (of either input).
+  auto enter = [&](double brk) {
+    if (piece + 1 < P && pieces[piece + 1].start_s <= brk + eps) im.piece = &pieces[++piece];
+    if (second && piece2 + 1 < P2 && (*pieces2)[piece2 + 1].start_s <= brk + eps) im.piece2 = &(*pieces2)[++piece2];
+  };
   while (filled + 1 < K) {
-    const int nxt = piece + 1;
-    const double brk = nxt < P ? pieces[nxt].start_s : INFINITY;
+    const double brk = next_break();
     if (brk <= t + eps) {
       // Cross a breakpoint: the input (and the mode) may jump.
-      piece = nxt;
-      im.piece = &pieces[piece];
+      enter(brk);
       if (model.nonlinear() && im.ModesFromState(t)) ++st.element_switches;
       if (!(glide && continuous_at(piece)) && !restart(t)) return st;
       continue;
@@ -476,8 +510,7 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
       add_steps();
       bool jump = true;
       if (stop == brk) {
-        piece = nxt;
-        im.piece = &pieces[piece];
+        enter(brk);
         if (model.nonlinear() && im.ModesFromState(t)) ++st.element_switches;
         jump = !(glide && continuous_at(piece));
       }

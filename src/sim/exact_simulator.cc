@@ -367,6 +367,13 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
                                           const SimulationOptions& options, Trajectory* traj,
                                           const OutputSelection* selection) {
   options.Validate();
+  if (model.two_inputs()) {
+    SimulationStatus st;
+    st.ok = false;
+    st.engine = "exact";
+    st.message = "the exact engine takes one input: a loop with two inputs needs engine cvode";
+    return st;
+  }
   if (!cache_) cache_ = std::make_shared<Cache>();
   if (selection && !model.discrete) return SimulateRows(model, input, options, *selection, traj);
   Cache& c = *cache_;

@@ -49,10 +49,13 @@ void SimulationOptions::Validate() const {
   if (!(max_wall_time_s > 0)) fail("max_wall_time_s", max_wall_time_s, "> 0");
 }
 
-long CvodeStepBound(const road::Signal& input, const SimulationOptions& options) {
+long CvodeStepBound(const road::Signal& input, const SimulationOptions& options, const road::Signal* second) {
   long breakpoints = 0;
   for (const auto& p : input.pieces())
     if (p.start_s > 0 && p.start_s < options.horizon_s) ++breakpoints;
+  if (second)
+    for (const auto& p : second->pieces())
+      if (p.start_s > 0 && p.start_s < options.horizon_s) ++breakpoints;
   const double bound = static_cast<double>(options.max_total_steps) +
                        static_cast<double>(options.max_steps_per_breakpoint) * static_cast<double>(breakpoints);
   return bound >= 9e18 ? static_cast<long>(9e18) : static_cast<long>(bound);
@@ -157,12 +160,19 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
   traj->rows = all ? std::vector<int>{} : selection->rows;
   // The selected rows (copies only when selecting; the full path uses the model's own).
   Eigen::MatrixXd C0s, Dus;
-  Eigen::VectorXd d0s, d1s;
+  Eigen::VectorXd d0s, d1s, d0s_2, d1s_2;
+  const bool two = model.two_inputs();
+  if (two && (traj->s2.size() != K || traj->ds2.size() != K))
+    throw std::invalid_argument("FillOutputs: a loop with two inputs needs Trajectory::s2 and ds2");
   if (!all) {
     C0s = SelectRows(model.C0, selection->rows);
     Dus = SelectRows(model.Du, selection->rows);
     d0s = SelectEntries(model.d0, selection->rows);
     d1s = SelectEntries(model.d1, selection->rows);
+    if (two) {
+      d0s_2 = SelectEntries(model.d0_2, selection->rows);
+      d1s_2 = SelectEntries(model.d1_2, selection->rows);
+    }
   }
   Eigen::MatrixXd Dws;
   if (!all && model.has_elements()) Dws = SelectRows(model.Dw, selection->rows);
@@ -171,10 +181,13 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
   const Eigen::MatrixXd& Du = all ? model.Du : Dus;
   const Eigen::VectorXd& d0 = all ? model.d0 : d0s;
   const Eigen::VectorXd& d1 = all ? model.d1 : d1s;
+  const Eigen::VectorXd& d0_2 = all ? model.d0_2 : d0s_2;
+  const Eigen::VectorXd& d1_2 = all ? model.d1_2 : d1s_2;
   if (control) {
     traj->U.resize(m, K);
     traj->U.noalias() = model.Cu * traj->xi;
     AddRank1(&traj->U, model.du, traj->s);
+    if (two) AddRank1(&traj->U, model.du_2, traj->s2);
   } else {
     traj->U.resize(0, 0);
   }
@@ -186,12 +199,14 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
     traj->Y.noalias() = C0 * traj->xi;
     traj->Y.noalias() += Du * traj->U;
     AddRank1(&traj->Y, d0, traj->s);
+    if (two) AddRank1(&traj->Y, d0_2, traj->s2);
     // Force elements: Y += Dw (g(v) - v), v from the state, the limited force and the input.
     for (int j = 0; j < static_cast<int>(model.elements.size()); ++j) {
       const LoopElement& e = model.elements[j];
       Eigen::RowVectorXd v = e.c * traj->xi;
       v.noalias() += e.eu * traj->U;
       v += e.d * traj->s.transpose() + e.d1 * traj->ds.transpose();
+      if (two) v += e.d_2 * traj->s2.transpose() + e.d1_2 * traj->ds2.transpose();
       const Eigen::RowVectorXd corr = v.cwiseMax(e.lo).cwiseMin(e.hi) - v;
       if ((corr.array() != 0).any()) traj->Y.noalias() += Dw.col(j) * corr;
     }
@@ -201,14 +216,30 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
     const Eigen::VectorXd dcl = d0 + Du * model.du;
     traj->Y.noalias() = Ccl * traj->xi;
     AddRank1(&traj->Y, dcl, traj->s);
+    if (two) {
+      const Eigen::VectorXd dcl_2 = d0_2 + Du * model.du_2;
+      AddRank1(&traj->Y, dcl_2, traj->s2);
+    }
   }
   AddRank1(&traj->Y, d1, traj->ds);
+  if (two) AddRank1(&traj->Y, d1_2, traj->ds2);
 }
 
 SimulationStatus Simulator::Simulate(const LoopModel& model, const road::Signal& input,
                                      const SimulationOptions& options, Trajectory* traj,
-                                     const OutputSelection* selection) {
+                                     const OutputSelection* selection, const road::Signal* second) {
   if (selection) selection->Validate(model);
+  if (model.two_inputs() || second) {
+    // Two inputs (a half car's two roads in one run): CVODE only.
+    if (options.engine == Engine::kExact && !model.discrete) {
+      SimulationStatus st;
+      st.ok = false;
+      st.engine = "exact";
+      st.message = "a loop with two inputs (a half car's rear road in the same run) needs engine cvode";
+      return st;
+    }
+    return cvode_.Simulate(model, input, options, traj, selection, second);
+  }
   if (model.has_elements() && !model.discrete) {
     // Force elements: the exact engine's linear run is the answer while every element stays
     // within its bounds and no actuator limit is reached; it runs on the whole state (its

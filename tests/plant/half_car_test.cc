@@ -236,9 +236,9 @@ TEST(HalfCar, TheLoaderStatesItsRules) {
   }
   {
     Json j = ReferenceProblem();
+    // An actuator limit on a road scenario: both roads then run in one CVODE run.
     j["controller"]["max_force_N"] = 20000;
-    EXPECT_NE(testing::LoadError(j).find("/controller/max_force_N: scenario kerb drives front_road and, delayed, rear_road"),
-              std::string::npos) << testing::LoadError(j);
+    EXPECT_EQ(testing::LoadError(j), "");
   }
   {
     Json j = ReferenceProblem();

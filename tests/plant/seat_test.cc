@@ -172,7 +172,7 @@ TEST(Seat, LoaderRefusesBadSeats) {
   j = base;
   j["plant"].erase("seat");
   j["requirements"] = {{"objective", {{{"metric", "seat_comfort_aw"}, {"scenario", "bump"}}}}};
-  EXPECT_NE(LoadError(j).find("needs a quarter_car plant with a seat"), std::string::npos) << LoadError(j);
+  EXPECT_NE(LoadError(j).find("needs a plant with a seat"), std::string::npos) << LoadError(j);
   j["plant"]["seat"] = base["plant"]["seat"];
   EXPECT_EQ(LoadError(j), "");
   // A state-space plant does not say where its body is.

@@ -37,26 +37,6 @@ Json CaseProblem(const Json& c) {
           {"designs", {{{"name", "k"}, {"K", {c.at("K")}}}}}};
 }
 
-struct SimRun {
-  Problem problem;
-  DesignResult design;
-};
-
-SimRun Simulate(const Json& problem_json, sim::Engine engine = sim::Engine::kAuto) {
-  SimRun r{io::ParseProblem(problem_json.dump(), "."), {}};
-  for (Scenario& sc : r.problem.scenarios) sc.simulation.engine = engine;
-  Evaluator ev(r.problem);
-  EvaluationOptions o;
-  o.keep_trajectories = true;
-  r.design = ev.Evaluate("k", "given", r.problem.FindDesign("k")->K, o);
-  return r;
-}
-
-double MaxAbs(const Json& v) {
-  double m = 0;
-  for (const auto& x : v) m = std::max(m, std::abs(x.get<double>()));
-  return m;
-}
 
 
 TEST(ForceElements, CvodeMatchesTheScipyHybridReference) {
@@ -64,7 +44,7 @@ TEST(ForceElements, CvodeMatchesTheScipyHybridReference) {
   ASSERT_EQ(ref.at("cases").size(), 3u);
   for (const Json& c : ref.at("cases")) {
     SCOPED_TRACE(c.at("name").get<std::string>());
-    const SimRun run = Simulate(CaseProblem(c));
+    const testing::DesignRun run = testing::EvaluateDesignK(CaseProblem(c));
     const plant::StateSpace& P = run.problem.plant;
     ASSERT_TRUE(run.design.error.empty()) << run.design.error;
     const ScenarioResult& r = run.design.scenarios.at(0);
@@ -83,8 +63,8 @@ TEST(ForceElements, CvodeMatchesTheScipyHybridReference) {
     const int u = P.OutputIndex("control_force");
     // Tolerances: 1e-6 of each signal's range (both engines run at rtol 1e-10; what remains is
     // where each puts a switch, a few 1e-9 s apart, times the slope there).
-    const double tol_x = 1e-6 * MaxAbs(c.at("xw")), tol_f = 1e-6 * MaxAbs(c.at("contact_force_N"));
-    const double tol_u = 1e-6 * std::max(1.0, MaxAbs(c.at("u_N")));
+    const double tol_x = 1e-6 * testing::MaxAbsOf(c.at("xw")), tol_f = 1e-6 * testing::MaxAbsOf(c.at("contact_force_N"));
+    const double tol_u = 1e-6 * std::max(1.0, testing::MaxAbsOf(c.at("u_N")));
     const auto& t = c.at("t");
     for (size_t i = 0; i < t.size(); ++i) {
       const int k = static_cast<int>(std::lround(t[i].get<double>() / 0.001));
@@ -124,12 +104,12 @@ TEST(ForceElements, WithinTheirBoundsTheLoopIsItsLinearModelOnBothEngines) {
   Json c = ReadJson("tests/data/elements_reference.json").at("cases").at(1);
   c["road"] = {{"type", "ramp_step"}, {"amplitude", 0.001}, {"rise_time_s", 0.05}};
   c["max_force_N"] = nullptr;
-  const SimRun exact = Simulate(CaseProblem(c), sim::Engine::kAuto);
-  const SimRun cvode = Simulate(CaseProblem(c), sim::Engine::kCvode);
+  const testing::DesignRun exact = testing::EvaluateDesignK(CaseProblem(c), sim::Engine::kAuto);
+  const testing::DesignRun cvode = testing::EvaluateDesignK(CaseProblem(c), sim::Engine::kCvode);
   Json linear_case = c;
   linear_case["tyre_lift_off"] = false;
   linear_case["bump_stop"] = nullptr;
-  const SimRun linear = Simulate(CaseProblem(linear_case), sim::Engine::kAuto);
+  const testing::DesignRun linear = testing::EvaluateDesignK(CaseProblem(linear_case), sim::Engine::kAuto);
   const ScenarioResult &a = exact.design.scenarios.at(0), &b = cvode.design.scenarios.at(0),
                        &l = linear.design.scenarios.at(0);
   ASSERT_TRUE(a.status.ok && b.status.ok && l.status.ok);
@@ -147,7 +127,7 @@ TEST(ForceElements, WithinTheirBoundsTheLoopIsItsLinearModelOnBothEngines) {
 
 TEST(ForceElements, ExactEngineRefusesALoopWhoseElementReachesItsBound) {
   const Json c = ReadJson("tests/data/elements_reference.json").at("cases").at(0);
-  const SimRun run = Simulate(CaseProblem(c), sim::Engine::kExact);
+  const testing::DesignRun run = testing::EvaluateDesignK(CaseProblem(c), sim::Engine::kExact);
   const ScenarioResult& r = run.design.scenarios.at(0);
   EXPECT_FALSE(r.status.ok);
   EXPECT_NE(r.status.message.find("the bound of force element tyre_contact is reached"), std::string::npos)
@@ -189,7 +169,7 @@ TEST(ActuatorDynamics, LaggedRateLimitedForceStepMatchesTheClosedForm) {
   j["scenarios"] = {{{"name", "road"}, {"channel", "control_force"}, {"input", {{"type", "step"}, {"amplitude", kA}}}}};
   j["simulation"]["horizon_s"] = 0.5;
   j["designs"][0]["K"] = {{0, 0, 0, 0}};
-  const SimRun run = Simulate(j);
+  const testing::DesignRun run = testing::EvaluateDesignK(j);
   const ScenarioResult& r = run.design.scenarios.at(0);
   ASSERT_TRUE(r.status.ok) << r.status.message;
   EXPECT_EQ(r.status.engine, "cvode");
@@ -265,11 +245,11 @@ TEST(ForceElements, ASwitchSteppedOverIsRunAgainSoDynamicsAndOutputsAgree) {
             {"scenarios", {{{"name", "bump"}, {"channel", "road"},
                             {"input", {{"type", "bump"}, {"amplitude", 0.07}, {"duration_s", 0.5}}}}}},
             {"designs", {{{"name", "k"}, {"K", {{0, 0, 0, 0}}}}}}};
-  const SimRun linear = Simulate(j);
+  const testing::DesignRun linear = testing::EvaluateDesignK(j);
   const int y = linear.problem.plant.OutputIndex("suspension_deflection");
   ASSERT_NEAR(linear.design.scenarios.at(0).trajectory.Y.row(y).cwiseAbs().maxCoeff(), peak, 1e-12);
   j["plant"]["bump_stop"] = {{"compression_m", bound}, {"extension_m", bound}, {"stiffness_N_per_m", 1e6}};
-  const SimRun run = Simulate(j);
+  const testing::DesignRun run = testing::EvaluateDesignK(j);
   const ScenarioResult& r = run.design.scenarios.at(0);
   ASSERT_TRUE(r.status.ok) << r.status.message;
   EXPECT_EQ(r.status.engine, "cvode");

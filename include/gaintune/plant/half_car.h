@@ -26,6 +26,12 @@ struct AxleParams {
   double suspension_damping_Ns_per_m = 0;     // c_i >= 0
   double tyre_stiffness_N_per_m = 0;          // kt_i > 0
   double tyre_damping_Ns_per_m = 0;           // ct_i >= 0
+  // A bump stop beyond the axle's free travel -bump_stop_compression_m <= y_i <=
+  // bump_stop_extension_m: a linear spring of bump_stop_stiffness_N_per_m between body and wheel,
+  // as the quarter car's (plant/quarter_car.h); on when the stiffness is > 0.
+  double bump_stop_compression_m = INFINITY;  // > 0 (inf: no stop on that side)
+  double bump_stop_extension_m = INFINITY;    // > 0
+  double bump_stop_stiffness_N_per_m = 0;     // >= 0
 };
 
 struct HalfCarParams {
@@ -36,6 +42,10 @@ struct HalfCarParams {
   AxleParams front, rear;
   double travel_speed_m_per_s = 0;         // v >= 0: the wheelbase delay (a + b) / v; 0: none given
   double gravity_m_per_s2 = 9.80665;       // for the static tyre loads
+  // Each tyre cannot pull its wheel down: its force kt_i (r_i - zw_i) + ct_i (r_i' - zw_i') +
+  // static load_i is clipped at zero (plant::ClipElement "front_tyre_contact",
+  // "rear_tyre_contact"), as the quarter car's tyre_lift_off.
+  bool tyre_lift_off = false;
   // A suspended seat with its driver (plant/seat.h) on the body at seat_position_m ahead of the
   // centre of gravity (negative: behind it), on top of body_mass_kg: it rides on the floor's
   // vertical acceleration z'' + x_s theta'' and pushes back on heave and pitch.
@@ -57,6 +67,10 @@ struct HalfCarParams {
 // front_dynamic_tyre_force, rear_dynamic_tyre_force [N] (kt (r - zw) + ct (r' - zw')),
 // front_control_force, rear_control_force [N]; with a seat also seat_floor_acceleration [m/s^2]
 // (z'' + x_s theta'', what the seat rides on), and StateSpace::seat attaches it there.
+// Elements (StateSpace::elements, in this order, those that are on): front_tyre_contact,
+// rear_tyre_contact (v the axle's dynamic tyre force, lo = - its static load), front_bump_stop,
+// rear_bump_stop (v the axle's suspension deflection, a body-wheel force at the axle as its
+// actuator's, which moves heave, pitch, the wheel and the body and seat-floor accelerations).
 StateSpace HalfCarModel(const HalfCarParams& params);
 // body_acceleration, the front axle as the first axle and the rear as the second, with their
 // static loads.

@@ -85,6 +85,10 @@ struct SuspensionRoles {
   int rear_suspension_deflection = -1;
   int rear_dynamic_tyre_force = -1;
   double rear_static_tyre_load_N = 0;
+  // The force elements of each axle: indices into StateSpace::elements (which sim::BuildLoop
+  // keeps as the first loop elements, in order), -1 when the plant has none.
+  int tyre_contact_element = -1, bump_stop_element = -1;
+  int rear_tyre_contact_element = -1, rear_bump_stop_element = -1;
 };
 
 }  // namespace gaintune::plant

@@ -62,6 +62,7 @@ struct LoopElement {
   std::string name;
   Eigen::RowVectorXd c, eu;
   double d = 0, d1 = 0;
+  double d_2 = 0, d1_2 = 0;  // on the loop's second input s2 (LoopModel::two_inputs), as d, d1 on s
   double lo = -INFINITY, hi = INFINITY;
   int row = -1;
 };
@@ -80,7 +81,13 @@ struct LoopModel {
   int seat_acceleration_row = -1;           // row of Y holding the seat-pan acceleration (BuildLoop), or -1
   int seat_weighted_acceleration_row = -1;  // its Wk-weighted row, or -1
   std::vector<std::string> row_names;  // names of the rows of Y
+  // A second input s2 (a half car's rear road: the scenario's input delayed), on which the loop
+  // is as linear as on s: xi' += b0_2 s2, u += du_2 s2, Y += d0_2 s2 + d1_2 s2' (and each
+  // element's v += d_2 s2 + d1_2 s2'). Empty: one input. Only CVODE runs a loop with two inputs
+  // (AddSecondInput); a linear loop's two responses can be added instead.
+  Eigen::VectorXd b0_2, du_2, d0_2, d1_2;
 
+  bool two_inputs() const { return b0_2.size() > 0; }
   int num_states() const { return static_cast<int>(A0.rows()); }
   int num_inputs() const { return static_cast<int>(Bu.cols()); }
   int num_rows() const { return static_cast<int>(C0.rows()); }
@@ -103,6 +110,13 @@ struct LoopModel {
 // Throws std::invalid_argument when K has the wrong size or is not finite.
 LoopModel BuildLoop(const plant::StateSpace& plant, const ControllerStructure& structure,
                     const Eigen::MatrixXd& K, const InputChannel& channel);
+
+// Makes `other`'s input the second input of *loop: `other` is the loop of the same plant,
+// structure and K (and the same output filters) built on the second channel, so that both have
+// the same A0, Bu, Cu, C0, Du and elements and differ only in their input columns (the state
+// xi = x - E1_1 s - E1_2 s2 takes both road steps through the tyre dampers). Throws
+// std::invalid_argument when the two loops do not have the same size.
+void AddSecondInput(LoopModel* loop, const LoopModel& other);
 
 // Appends a SISO filter (A, B, C, no feed-through) driven by row `row` of Y as a new last row
 // named `name` and returns its index (the ISO 2631 Wk weighting of body acceleration, the seat

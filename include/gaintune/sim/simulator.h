@@ -52,6 +52,7 @@ struct Trajectory {
   Eigen::VectorXd t;
   Eigen::MatrixXd xi, Y, U;
   Eigen::VectorXd s, ds;
+  Eigen::VectorXd s2, ds2;  // a loop's second input (LoopModel::two_inputs), else empty
   std::vector<int> rows;  // empty: Y holds every row of C0
   int num_samples() const { return static_cast<int>(t.size()); }
   // Row of Y that holds C0 row `row`, or -1 when it was not sampled.
@@ -89,8 +90,9 @@ struct SimulationStatus {
 };
 
 // The CVODE step bound of one run: max_total_steps + max_steps_per_breakpoint x the input's
-// breakpoints within (0, horizon).
-long CvodeStepBound(const road::Signal& input, const SimulationOptions& options);
+// breakpoints within (0, horizon) (both inputs' of a loop with two).
+long CvodeStepBound(const road::Signal& input, const SimulationOptions& options,
+                    const road::Signal* second = nullptr);
 
 // A lower estimate of the CVODE steps a linear continuous loop needs over the horizon, assuming
 // every mode is excited: BDF must resolve every oscillation while it lasts, at no fewer than one
@@ -136,6 +138,9 @@ class ExactSimulator {
   std::shared_ptr<Cache> cache_;
 };
 
+// A loop with two inputs (LoopModel::two_inputs) takes its second input as `second`; its
+// breakpoints are merged with the first's. A two-input loop without `second` (or `second`
+// given to a one-input loop) is a failed status.
 class CvodeSimulator {
  public:
   CvodeSimulator();
@@ -144,22 +149,24 @@ class CvodeSimulator {
   CvodeSimulator& operator=(const CvodeSimulator&) = delete;
   SimulationStatus Simulate(const LoopModel& model, const road::Signal& input,
                             const SimulationOptions& options, Trajectory* traj,
-                            const OutputSelection* selection = nullptr);
+                            const OutputSelection* selection = nullptr, const road::Signal* second = nullptr);
  private:
-  SimulationStatus Run(const LoopModel& model, const road::Signal& input, const SimulationOptions& options,
-                       Trajectory* traj, const OutputSelection* selection, double max_step);
+  SimulationStatus Run(const LoopModel& model, const road::Signal& input, const road::Signal* second,
+                       const SimulationOptions& options, Trajectory* traj, const OutputSelection* selection,
+                       double max_step);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
 
 // Engine choice: kExact and kCvode as asked (kExact on a loop whose limit is reached reports a
 // failed status); kAuto runs the exact engine and falls back to CVODE when an actuator limit is
-// reached. Discrete loops always use their recursion.
+// reached. Discrete loops always use their recursion. A loop with two inputs runs on CVODE
+// (kAuto or kCvode; kExact is a failed status), its second input `second`.
 class Simulator {
  public:
   SimulationStatus Simulate(const LoopModel& model, const road::Signal& input,
                             const SimulationOptions& options, Trajectory* traj,
-                            const OutputSelection* selection = nullptr);
+                            const OutputSelection* selection = nullptr, const road::Signal* second = nullptr);
   ExactSimulator& exact() { return exact_; }
   CvodeSimulator& cvode() { return cvode_; }
  private:
