@@ -6,6 +6,10 @@
 
 namespace gaintune {
 
+namespace {
+void Balance(const Eigen::MatrixXd& M, Eigen::VectorXd* d, Eigen::MatrixXd* balanced);
+}  // namespace
+
 Eigen::VectorXcd Eigenvalues(const Eigen::MatrixXd& A, bool* converged) {
   // Eigen's QR iteration is not safe on NaN or infinite entries: such a matrix has no computed
   // spectrum, reported as NaN eigenvalues and converged = false.
@@ -13,7 +17,16 @@ Eigen::VectorXcd Eigenvalues(const Eigen::MatrixXd& A, bool* converged) {
     if (converged) *converged = false;
     return Eigen::VectorXcd::Constant(A.rows(), std::complex<double>(std::nan(""), std::nan("")));
   }
-  const Eigen::EigenSolver<Eigen::MatrixXd> eig(A, false);
+  // A badly scaled matrix (a hydraulic actuator's pressure in Pa next to positions in m: entries
+  // from 1e-10 to 5e12) is balanced first, as LAPACK's dgeev does (an exact similarity by powers
+  // of two), when that reduces its norm by more than 2^10; a well-scaled matrix keeps its
+  // unbalanced eigenvalues bit for bit.
+  Eigen::VectorXd d;
+  Eigen::MatrixXd B;
+  Balance(A, &d, &B);
+  const bool balance = !(d.array() == 1).all() &&
+                       A.cwiseAbs().colwise().sum().maxCoeff() > 1024 * B.cwiseAbs().colwise().sum().maxCoeff();
+  const Eigen::EigenSolver<Eigen::MatrixXd> eig(balance ? B : A, false);
   if (converged) *converged = eig.info() == Eigen::Success;
   return eig.eigenvalues();
 }

@@ -147,14 +147,65 @@ BumpStop ReadBumpStop(const JsonNode& bs) {
   return stop;
 }
 
-// /controller/actuator: a first-order lag (time_constant_s, or bandwidth_Hz: tau = 1 / (2 pi f))
-// and a force rate limit, each a number (every actuator) or one entry per actuator.
-void ReadActuator(const JsonNode& ac, const plant::StateSpace& P, sim::ControllerStructure* c) {
-  if (!ac.is_object()) ac.Fail("must be an object, got " + TypeName(ac.json()));
-  ac.ExpectObject({"time_constant_s", "bandwidth_Hz", "max_rate_N_per_s", "description", "source"});
+// /controller/actuator {"type": "hydraulic", ...}: every actuator an electro-hydraulic one
+// (sim::HydraulicActuator).
+void ReadHydraulicActuator(const JsonNode& ac, const plant::StateSpace& P, sim::ControllerStructure* c) {
+  ac.ExpectObject({"type", "piston_area_m2", "supply_pressure_Pa", "alpha_Pa_per_m3", "beta_per_s", "gamma",
+                   "spool_time_constant_s", "force_gain_m_per_N", "velocity_gain_s", "velocity_outputs",
+                   "description", "source"});
   ac.String("description", std::string());
   ac.String("source", std::string());
+  sim::HydraulicActuator h;
+  h.piston_area_m2 = ac.Positive("piston_area_m2");
+  h.supply_pressure_Pa = ac.Positive("supply_pressure_Pa");
+  h.alpha_Pa_per_m3 = ac.Positive("alpha_Pa_per_m3");
+  h.beta_per_s = ac.NonNegative("beta_per_s");
+  h.gamma = ac.Positive("gamma");
+  h.spool_time_constant_s = ac.Positive("spool_time_constant_s");
+  h.force_gain_m_per_N = ac.Positive("force_gain_m_per_N");
+  h.velocity_gain_s = ac.Has("velocity_gain_s") ? ac.NonNegative("velocity_gain_s") : h.FeedForwardGain();
+  if (!std::isfinite(h.velocity_gain_s)) ac.At("velocity_gain_s").FailValue("must be finite");
+  // The relative velocity (body minus wheel) each actuator's piston moves with: named, or the
+  // quarter car's and the half car's suspension velocities.
+  const int m = P.num_inputs();
+  std::vector<int> v;
+  if (auto vo = ac.Get("velocity_outputs")) {
+    const auto names = vo->StringList();
+    if (static_cast<int>(names.size()) != m)
+      vo->Fail("has " + std::to_string(names.size()) + " entries, must have one per actuator (" + std::to_string(m) + ")");
+    for (size_t i = 0; i < names.size(); ++i) {
+      const int idx = P.OutputIndex(names[i]);
+      JsonNode at = vo->is_string() ? *vo : vo->Index(i);
+      if (idx < 0) at.FailValue("is not an output of the plant");
+      if (P.D.row(idx).cwiseAbs().maxCoeff() != 0 || P.F1.row(idx).cwiseAbs().maxCoeff() != 0)
+        at.FailValue("depends on the actuator force or the road's velocity: not a piston velocity");
+      v.push_back(idx);
+    }
+  } else if (m == 1 && P.OutputIndex("suspension_velocity") >= 0) {
+    v = {P.OutputIndex("suspension_velocity")};
+  } else if (m == 2 && P.OutputIndex("front_suspension_velocity") >= 0 && P.OutputIndex("rear_suspension_velocity") >= 0) {
+    v = {P.OutputIndex("front_suspension_velocity"), P.OutputIndex("rear_suspension_velocity")};
+  } else {
+    ac.Fail("needs \"velocity_outputs\": the plant output of each actuator's piston velocity (body minus wheel)");
+  }
+  c->hydraulic = h;
+  c->velocity_outputs = v;
+}
+
+// /controller/actuator: a first-order lag (time_constant_s, or bandwidth_Hz: tau = 1 / (2 pi f))
+// and a force rate limit, each a number (every actuator) or one entry per actuator; or a
+// hydraulic actuator.
+void ReadActuator(const JsonNode& ac, const plant::StateSpace& P, sim::ControllerStructure* c) {
+  if (!ac.is_object()) ac.Fail("must be an object, got " + TypeName(ac.json()));
   if (P.is_discrete()) ac.Fail("actuator dynamics need a continuous-time plant");
+  if (ac.Has("type")) {
+    const std::string type = ac.At("type").String();
+    if (type == "hydraulic") return ReadHydraulicActuator(ac, P, c);
+    if (type != "lag") ac.At("type").FailValue("must be \"lag\" (a first-order lag, the default) or \"hydraulic\"");
+  }
+  ac.ExpectObject({"type", "time_constant_s", "bandwidth_Hz", "max_rate_N_per_s", "description", "source"});
+  ac.String("description", std::string());
+  ac.String("source", std::string());
   const int m = P.num_inputs();
   auto per_actuator = [&](const char* key) {
     const JsonNode n = ac.At(key);

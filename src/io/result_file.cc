@@ -106,6 +106,7 @@ OJson ScenarioJson(const Scenario& sc, const ScenarioResult& r, bool seat) {
   o["steps"] = r.status.steps;
   o["saturation_switches"] = r.status.saturation_switches;
   if (r.status.element_switches > 0) o["element_switches"] = r.status.element_switches;
+  if (r.status.spool_reversals > 0) o["spool_reversals"] = r.status.spool_reversals;
   if (r.status.rerun_for_switches) o["rerun_for_switches"] = true;
   o["actuator_limit_reached"] = r.actuator_limit_reached;
   OJson outs = OJson::object();

@@ -31,6 +31,45 @@ void LoopModel::Linear(Eigen::MatrixXd* Acl, Eigen::VectorXd* bcl, Eigen::Matrix
   if (dcl) { *dcl = d0; dcl->noalias() += Du * du; }
 }
 
+double HydraulicActuator::FeedForwardGain() const {
+  return alpha_Pa_per_m3 * piston_area_m2 / (gamma * std::sqrt(supply_pressure_Pa));
+}
+
+void HydraulicActuator::Validate() const {
+  auto require = [](bool ok, const char* field, double v, const char* rule) {
+    if (ok) return;
+    std::ostringstream os;
+    os << "HydraulicActuator::" << field << " = " << v << " must be " << rule;
+    throw std::invalid_argument(os.str());
+  };
+  require(std::isfinite(piston_area_m2) && piston_area_m2 > 0, "piston_area_m2", piston_area_m2, "> 0");
+  require(std::isfinite(supply_pressure_Pa) && supply_pressure_Pa > 0, "supply_pressure_Pa", supply_pressure_Pa, "> 0");
+  require(std::isfinite(alpha_Pa_per_m3) && alpha_Pa_per_m3 > 0, "alpha_Pa_per_m3", alpha_Pa_per_m3, "> 0");
+  require(std::isfinite(beta_per_s) && beta_per_s >= 0, "beta_per_s", beta_per_s, ">= 0");
+  require(std::isfinite(gamma) && gamma > 0, "gamma", gamma, "> 0");
+  require(std::isfinite(spool_time_constant_s) && spool_time_constant_s > 0, "spool_time_constant_s",
+          spool_time_constant_s, "> 0");
+  require(std::isfinite(force_gain_m_per_N) && force_gain_m_per_N > 0, "force_gain_m_per_N", force_gain_m_per_N, "> 0");
+  require(std::isfinite(velocity_gain_s) && velocity_gain_s >= 0, "velocity_gain_s", velocity_gain_s, ">= 0");
+}
+
+double LoopHydraulic::Correction(double xv, double PL) const {
+  const double D = xv >= 0 ? supply_pressure_Pa - PL : supply_pressure_Pa + PL;
+  const double root = D >= 0 ? std::sqrt(D) : -std::sqrt(-D);
+  return gamma * xv * (root - std::sqrt(supply_pressure_Pa));
+}
+
+void LoopHydraulic::CorrectionGradient(double xv, double PL, double* d_xv, double* d_PL) const {
+  const double sign = xv >= 0 ? 1.0 : -1.0;
+  const double D = supply_pressure_Pa - sign * PL;
+  const double root = D >= 0 ? std::sqrt(D) : -std::sqrt(-D);
+  *d_xv = gamma * (root - std::sqrt(supply_pressure_Pa));
+  // d/dPL of gamma xv sgn(D) sqrt|D| = -gamma |xv| / (2 sqrt|D|): infinite where D = 0 (the load
+  // pressure at the supply pressure); the Jacobian is only Newton's, so |D| is kept off 0.
+  const double floor = 1e-12 * supply_pressure_Pa;
+  *d_PL = -gamma * std::abs(xv) / (2 * std::sqrt(std::max(std::abs(D), floor)));
+}
+
 namespace {
 
 void CheckGain(const plant::StateSpace& plant, const ControllerStructure& s, const Eigen::MatrixXd& K) {
@@ -47,48 +86,54 @@ void CheckGain(const plant::StateSpace& plant, const ControllerStructure& s, con
       throw std::invalid_argument("ControllerStructure: integral output index out of range");
 }
 
+// Appends `extra` states after the loop's own (zero rows and columns of A0, Bu, b0, C0, Cu, the
+// elements' c and Bw).
+void AppendStates(LoopModel* L, int extra) {
+  const int N0 = L->num_states(), N = N0 + extra;
+  L->A0.conservativeResizeLike(Eigen::MatrixXd::Zero(N, N));
+  L->Bu.conservativeResizeLike(Eigen::MatrixXd::Zero(N, L->num_inputs()));
+  L->b0.conservativeResizeLike(Eigen::VectorXd::Zero(N));
+  L->C0.conservativeResizeLike(Eigen::MatrixXd::Zero(L->num_rows(), N));
+  L->Cu.conservativeResizeLike(Eigen::MatrixXd::Zero(L->num_inputs(), N));
+  for (LoopElement& e : L->elements) e.c.conservativeResizeLike(Eigen::RowVectorXd::Zero(N));
+  if (L->has_elements()) L->Bw.conservativeResizeLike(Eigen::MatrixXd::Zero(N, L->Bw.cols()));
+}
+
+// What the first N0 state rows, the outputs and the elements took from input i (Bu, Du, eu) they
+// take from state `col` times `scale` instead (the actuator's force is a state now).
+void MoveInputToState(LoopModel* L, int N0, int i, int col, double scale) {
+  L->A0.block(0, col, N0, 1) = scale * L->Bu.col(i).head(N0);
+  L->Bu.col(i).head(N0).setZero();
+  L->C0.col(col) = scale * L->Du.col(i);
+  L->Du.col(i).setZero();
+  for (LoopElement& e : L->elements) {
+    e.c(col) = scale * e.eu(i);
+    e.eu(i) = 0;
+  }
+  // The elements' rows of Y hold their v: refresh them after the change of columns.
+  for (const LoopElement& e : L->elements) {
+    L->C0.row(e.row) = e.c;
+    L->Du.row(e.row) = e.eu;
+  }
+}
+
 // Appends the lagged actuators' force states: what the plant and integrator rows, the outputs
 // and the elements took from u (Bu, Du, eu) they now take from F; F' = (sat(u) - F) / tau, and a
 // rate limit clips that rate (an element of its own).
 void AddActuatorDynamics(const plant::StateSpace& plant, const ControllerStructure& s, LoopModel* L) {
-  const int m = L->num_inputs(), N0 = L->num_states(), R0 = L->num_rows();
+  const int m = L->num_inputs(), N0 = L->num_states();
   std::vector<int> lagged;
   for (int i = 0; i < m; ++i)
     if (s.actuator_time_constant_s(i) > 0) lagged.push_back(i);
   const int nl = static_cast<int>(lagged.size()), N = N0 + nl;
-  Eigen::MatrixXd A0 = Eigen::MatrixXd::Zero(N, N), Bu = Eigen::MatrixXd::Zero(N, m);
-  A0.topLeftCorner(N0, N0) = L->A0;
-  Bu.topRows(N0) = L->Bu;
-  Eigen::MatrixXd C0 = Eigen::MatrixXd::Zero(R0, N);
-  C0.leftCols(N0) = L->C0;
-  Eigen::MatrixXd Cu = Eigen::MatrixXd::Zero(m, N);
-  Cu.leftCols(N0) = L->Cu;
-  Eigen::VectorXd b0 = Eigen::VectorXd::Zero(N);
-  b0.head(N0) = L->b0;
-  for (LoopElement& e : L->elements) e.c.conservativeResizeLike(Eigen::RowVectorXd::Zero(N));
+  AppendStates(L, nl);
   for (int a = 0; a < nl; ++a) {
     const int i = lagged[a], col = N0 + a;
     const double tau = s.actuator_time_constant_s(i);
-    A0.block(0, col, N0, 1) = L->Bu.col(i);
-    Bu.col(i).head(N0).setZero();
-    A0(col, col) = -1 / tau;
-    Bu(col, i) = 1 / tau;
-    C0.col(col) = L->Du.col(i);
-    L->Du.col(i).setZero();
-    for (LoopElement& e : L->elements) {
-      e.c(col) = e.eu(i);
-      e.eu(i) = 0;
-    }
+    MoveInputToState(L, N0, i, col, 1.0);
+    L->A0(col, col) = -1 / tau;
+    L->Bu(col, i) = 1 / tau;
   }
-  if (L->has_elements()) L->Bw.conservativeResizeLike(Eigen::MatrixXd::Zero(N, L->Bw.cols()));
-  L->A0 = std::move(A0);
-  L->Bu = std::move(Bu);
-  L->C0 = std::move(C0);
-  L->Cu = std::move(Cu);
-  L->b0 = std::move(b0);
-  // The elements' rows of Y hold their v: refresh them after the change of columns.
-  for (const LoopElement& e : L->elements) L->C0.row(e.row) = e.c;
-  for (const LoopElement& e : L->elements) L->Du.row(e.row) = e.eu;
   for (int a = 0; a < nl; ++a) {
     const int i = lagged[a], col = N0 + a;
     const double rate = s.max_force_rate_N_per_s.size() ? s.max_force_rate_N_per_s(i) : INFINITY;
@@ -124,6 +169,55 @@ void AddActuatorDynamics(const plant::StateSpace& plant, const ControllerStructu
     L->Dw = std::move(Dw);
     L->row_names.push_back("element:" + e.name);
     L->elements.push_back(std::move(e));
+  }
+}
+
+// Appends each hydraulic actuator's load pressure PL and spool xv (ControllerStructure::
+// hydraulic): what the plant and integrator rows, the outputs and the elements took from u (Bu,
+// Du, eu) they now take from F = A PL; the pressure row holds the linear part of its dynamics,
+//   PL' = -beta PL - alpha A v + gamma sqrt(pS) xv   (+ LoopHydraulic::Correction),
+// and the spool row xv' = (kf (sat(u) - A PL) + kv v - xv) / tau, with v (the actuator's relative
+// velocity) the loop's row of the plant output velocity_outputs[i].
+void AddHydraulicActuators(const plant::StateSpace& plant, const ControllerStructure& s, LoopModel* L) {
+  const HydraulicActuator& h = *s.hydraulic;
+  h.Validate();
+  const int m = L->num_inputs(), N0 = L->num_states();
+  if (static_cast<int>(s.velocity_outputs.size()) != m)
+    throw std::invalid_argument("ControllerStructure::velocity_outputs must name one output per hydraulic actuator");
+  const double A = h.piston_area_m2, tau = h.spool_time_constant_s, kf = h.force_gain_m_per_N, kv = h.velocity_gain_s;
+  for (int i = 0; i < m; ++i) {
+    const int v = s.velocity_outputs[i];
+    if (v < 0 || v >= L->num_plant_outputs)
+      throw std::invalid_argument("ControllerStructure::velocity_outputs: output index out of range");
+    if (L->Du.row(v).cwiseAbs().maxCoeff() != 0 || L->d1(v) != 0 ||
+        (L->has_elements() && L->Dw.row(v).cwiseAbs().maxCoeff() != 0))
+      throw std::invalid_argument("BuildLoop: a hydraulic actuator's velocity output '" + plant.output_names[v] +
+                                  "' must be a plain function of the state and the road");
+  }
+  AppendStates(L, 2 * m);
+  for (int i = 0; i < m; ++i) {
+    const int P = N0 + 2 * i, X = P + 1, v = s.velocity_outputs[i];
+    MoveInputToState(L, N0, i, P, A);  // F = A PL where u acted
+    // v = C0(v) xi + d0(v) s over the first N0 states (its row has no PL or xv).
+    const Eigen::RowVectorXd vel = L->C0.row(v).head(N0);
+    // Pressure: -beta PL - alpha A v + gamma sqrt(pS) xv.
+    L->A0(P, P) = -h.beta_per_s;
+    L->A0(P, X) = h.gamma * std::sqrt(h.supply_pressure_Pa);
+    L->A0.block(P, 0, 1, N0) -= h.alpha_Pa_per_m3 * A * vel;
+    L->b0(P) = -h.alpha_Pa_per_m3 * A * L->d0(v);
+    // Spool: (kf (sat(u) - A PL) + kv v - xv) / tau.
+    L->A0(X, X) = -1 / tau;
+    L->A0(X, P) = -kf * A / tau;
+    L->A0.block(X, 0, 1, N0) += (kv / tau) * vel;
+    L->b0(X) = (kv / tau) * L->d0(v);
+    L->Bu(X, i) = kf / tau;
+    LoopHydraulic lh;
+    lh.actuator = i;
+    lh.pressure_state = P;
+    lh.spool_state = X;
+    lh.gamma = h.gamma;
+    lh.supply_pressure_Pa = h.supply_pressure_Pa;
+    L->hydraulics.push_back(lh);
   }
 }
 
@@ -210,6 +304,8 @@ void CheckActuators(const plant::StateSpace& plant, const ControllerStructure& s
   }
   if (s.has_actuator_dynamics() && plant.is_discrete())
     throw std::invalid_argument("ControllerStructure: actuator dynamics need a continuous-time plant");
+  if (s.hydraulic && ((tau.size() && (tau.array() > 0).any()) || (rate.size() && rate.array().isFinite().any())))
+    throw std::invalid_argument("ControllerStructure: a hydraulic actuator has its own dynamics: no lag, no rate limit");
 }
 
 }  // namespace
@@ -329,7 +425,8 @@ LoopModel BuildLoop(const plant::StateSpace& plant, const ControllerStructure& s
       L.elements.push_back(std::move(e));
     }
   }
-  if (s.has_actuator_dynamics()) AddActuatorDynamics(plant, s, &L);
+  if (s.hydraulic) AddHydraulicActuators(plant, s, &L);
+  else if (s.has_actuator_dynamics()) AddActuatorDynamics(plant, s, &L);
   if (plant.seat) {
     std::vector<int> integrated_rows;
     for (int a = 0; a < ni; ++a) integrated_rows.push_back(s.integral_outputs[active[a]]);

@@ -4,7 +4,9 @@
 // (free, at +limit, at -limit); the right-hand side of a mode is linear and smooth, and the
 // switches are located by CVODE's root finding on u_lin -/+ limit, followed by CVodeReInit.
 // The plant's force elements (LoopElement: tyre contact, bump stops) have modes the same way
-// (free, at hi, at lo), with roots on v - hi and v - lo.
+// (free, at hi, at lo), with roots on v - hi and v - lo. A hydraulic actuator's pressure has a
+// genuinely nonlinear right-hand side (LoopHydraulic: the valve's square-root flow), with its
+// Jacobian at the current state and a root (and restart) where its spool crosses its centre.
 // CVODE steps on its own (CV_ONE_STEP); the output grid is read off its interpolating
 // polynomial after each step.
 #include <chrono>
@@ -109,6 +111,8 @@ struct CvodeSimulator::Impl {
     dv.noalias() += L.Bu * self->u;
     dv += L.b0 * self->Input(t);
     if (self->piece2) dv += L.b0_2 * self->Input2(t);
+    for (const LoopHydraulic& h : L.hydraulics)
+      dv(h.pressure_state) += h.Correction(x[h.spool_state], x[h.pressure_state]);
     if (L.has_elements()) {
       for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
         const int md = self->emode[j];
@@ -121,13 +125,20 @@ struct CvodeSimulator::Impl {
     return 0;
   }
 
-  static int Jac(sunrealtype, N_Vector, N_Vector, SUNMatrix Jmat, void* data, N_Vector, N_Vector,
+  static int Jac(sunrealtype, N_Vector yv, N_Vector, SUNMatrix Jmat, void* data, N_Vector, N_Vector,
                  N_Vector) {
     auto* self = static_cast<Impl*>(data);
     const LoopModel& L = *self->model;
     const int n = L.num_states();
     Eigen::Map<Eigen::MatrixXd> Jv(SUNDenseMatrix_Data(Jmat), n, n);
     Jv = L.A0;
+    const double* x = N_VGetArrayPointer(yv);
+    for (const LoopHydraulic& h : L.hydraulics) {
+      double d_xv = 0, d_PL = 0;
+      h.CorrectionGradient(x[h.spool_state], x[h.pressure_state], &d_xv, &d_PL);
+      Jv(h.pressure_state, h.spool_state) += d_xv;
+      Jv(h.pressure_state, h.pressure_state) += d_PL;
+    }
     for (int i = 0; i < L.num_inputs(); ++i)
       if (self->mode[i] == 0) Jv.noalias() += L.Bu.col(i) * L.Cu.row(i);
     // An element at a bound: xi' += Bw_j (bound - v), so J -= Bw_j dv/dxi with
@@ -163,6 +174,9 @@ struct CvodeSimulator::Impl {
         g[2 * nsat + 2 * j + 1] = std::isfinite(e.lo) ? v - e.lo : 1.0;
       }
     }
+    // A hydraulic spool through its centre: the pressure's right-hand side has a kink there.
+    const int base = 2 * nsat + 2 * static_cast<int>(L.elements.size());
+    for (size_t k = 0; k < L.hydraulics.size(); ++k) g[base + static_cast<int>(k)] = xv(L.hydraulics[k].spool_state);
     return 0;
   }
 
@@ -279,7 +293,8 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
   const int N = model.num_states();
   const int nsat = model.saturates() ? model.num_inputs() : 0;
   const int nelem = static_cast<int>(model.elements.size());
-  const int nroots = 2 * nsat + 2 * nelem;
+  const int nhyd = static_cast<int>(model.hydraulics.size());
+  const int nroots = 2 * nsat + 2 * nelem + nhyd;
   int flag = 0;
 
   if (im.N != N) {
@@ -497,8 +512,12 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
         Impl::Switch(&rootsfound[2 * nsat + 2 * j], &md);
         im.SetElementMode(j, md, tret);
       }
+      bool spool = false;
+      for (int k = 0; k < nhyd; ++k)
+        if (rootsfound[2 * nsat + 2 * nelem + k]) spool = true;
       if (saturation) ++st.saturation_switches;
       if (element) ++st.element_switches;
+      if (spool) ++st.spool_reversals;
       add_steps();
       t = tret;
       if (!restart(t)) return st;

@@ -367,11 +367,13 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
                                           const SimulationOptions& options, Trajectory* traj,
                                           const OutputSelection* selection) {
   options.Validate();
-  if (model.two_inputs()) {
+  if (model.two_inputs() || model.has_hydraulics()) {
     SimulationStatus st;
     st.ok = false;
     st.engine = "exact";
-    st.message = "the exact engine takes one input: a loop with two inputs needs engine cvode";
+    st.message = model.has_hydraulics()
+                     ? "the exact engine integrates linear loops: a hydraulic actuator needs engine cvode"
+                     : "the exact engine takes one input: a loop with two inputs needs engine cvode";
     return st;
   }
   if (!cache_) cache_ = std::make_shared<Cache>();

@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <complex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,13 +30,41 @@ namespace gaintune::sim {
 //   F_i' = g((sat(u_i) - F_i) / tau_i),   g = clip to [-max_rate_i, max_rate_i] (none: identity),
 // with F_i a loop state after the integrators (not fed back: K acts on z only). The plant's
 // input u_i is then F_i; the limit max_force applies to the command. A rate limit needs a lag.
+//
+// Electro-hydraulic actuators instead (every actuator one, the same parameters): the model of
+// Alleyne and Hedrick as in Lin and Kanellakopoulos (IEEE Control Systems 17(3), 1997), with a
+// proportional force loop and a velocity feed-forward on its spool:
+//   F = A PL,   PL' = -beta PL - alpha A v + gamma xv sgn(D) sqrt(|D|),   D = pS - sgn(xv) PL,
+//   xv' = (kf (sat(u) - F) + kv v - xv) / tau,
+// v the actuator's relative velocity (body minus wheel: the plant output velocity_outputs[i]),
+// PL the load pressure, xv the spool position. kv = alpha A / (gamma sqrt(pS)) cancels the
+// pressure the piston's own motion builds at small pressure (0: no feed-forward). PL and xv are
+// loop states after the integrators; the loop's linear part holds the pressure term linearised
+// at the spool's centre (gamma sqrt(pS) xv), and CVODE adds the rest.
+struct HydraulicActuator {
+  double piston_area_m2 = 0;          // A > 0
+  double supply_pressure_Pa = 0;      // pS > 0
+  double alpha_Pa_per_m3 = 0;         // alpha > 0 (4 bulk modulus / total volume)
+  double beta_per_s = 0;              // beta >= 0 (leakage)
+  double gamma = 0;                   // gamma > 0, the valve's flow gain [Pa / (s m sqrt(Pa))]
+  double spool_time_constant_s = 0;   // tau > 0
+  double force_gain_m_per_N = 0;      // kf > 0
+  double velocity_gain_s = 0;         // kv >= 0 [m of spool per m/s of the piston]
+  // alpha A / (gamma sqrt(pS)), the default velocity_gain_s.
+  double FeedForwardGain() const;
+  void Validate() const;  // throws std::invalid_argument "HydraulicActuator::gamma = -1 must be > 0"
+};
+
 struct ControllerStructure {
   std::vector<int> integral_outputs;  // plant output indices integrated into q (sign +y)
   Eigen::VectorXd max_force;          // m entries (> 0), or empty: no actuator limit
   Eigen::VectorXd actuator_time_constant_s;  // m entries (>= 0; 0: ideal), or empty: ideal
   Eigen::VectorXd max_force_rate_N_per_s;    // m entries (> 0, inf: none), or empty: none
+  std::optional<HydraulicActuator> hydraulic;  // every actuator hydraulic (no lag, no rate limit)
+  std::vector<int> velocity_outputs;           // with hydraulic: per actuator, its relative velocity output
   bool has_actuator_dynamics() const {
-    return actuator_time_constant_s.size() > 0 && (actuator_time_constant_s.array() > 0).any();
+    return hydraulic.has_value() ||
+           (actuator_time_constant_s.size() > 0 && (actuator_time_constant_s.array() > 0).any());
   }
 
   int num_integrators() const { return static_cast<int>(integral_outputs.size()); }
@@ -67,11 +96,25 @@ struct LoopElement {
   int row = -1;
 };
 
+// A hydraulic actuator in the loop (ControllerStructure::hydraulic): the states of its load
+// pressure and spool; the loop's right-hand side adds
+//   xi'[pressure] += gamma (xv sgn(D) sqrt(|D|) - sqrt(pS) xv),   D = pS - sgn(xv) PL,
+// to its linear part (which holds gamma sqrt(pS) xv).
+struct LoopHydraulic {
+  int actuator = 0;
+  int pressure_state = -1, spool_state = -1;
+  double gamma = 0, supply_pressure_Pa = 0;
+  // The correction above and its partial derivatives (d/dxv, d/dPL).
+  double Correction(double xv, double PL) const;
+  void CorrectionGradient(double xv, double PL, double* d_xv, double* d_PL) const;
+};
+
 struct LoopModel {
   Eigen::MatrixXd A0, Bu, Cu, C0, Du;
   Eigen::VectorXd b0, du, d0, d1;
   Eigen::VectorXd umax;           // empty: no actuator limit
   std::vector<LoopElement> elements;  // empty: no force elements
+  std::vector<LoopHydraulic> hydraulics;  // empty: no hydraulic actuator
   Eigen::MatrixXd Bw, Dw;         // N x elements, rows x elements
   bool discrete = false;
   double sample_time_s = 0;
@@ -93,7 +136,8 @@ struct LoopModel {
   int num_rows() const { return static_cast<int>(C0.rows()); }
   bool saturates() const { return umax.size() > 0; }
   bool has_elements() const { return !elements.empty(); }
-  bool nonlinear() const { return saturates() || has_elements(); }
+  bool has_hydraulics() const { return !hydraulics.empty(); }
+  bool nonlinear() const { return saturates() || has_elements() || has_hydraulics(); }
   // Index of the element of that kind, or -1.
   int ElementIndex(plant::ElementKind kind) const;
   // The linear (unsaturated) loop: xi' = Acl xi + bcl s, Y = Ccl xi + dcl s + d1 s'.
@@ -103,7 +147,8 @@ struct LoopModel {
 
 // Builds the loop for one channel. Integral states whose gain column is zero are left out: they
 // would not change anything but add a pole at 0 (the passive design K = 0 is the plant). The
-// state is [plant; active integrators; actuator forces of the lagged actuators; seat]; a rate
+// state is [plant; active integrators; actuator forces of the lagged actuators (or the pressure
+// and spool of each hydraulic actuator); seat]; a rate
 // limit is a LoopElement of kind kActuatorRate named "actuator_rate:<input>" (v = (sat(u) - F) /
 // tau). A plant with a seat (plant::StateSpace::seat) gets its 4 states, coupled both ways, and
 // the row "seat_acceleration" last (seat_acceleration_row); K does not act on the seat.

@@ -77,6 +77,7 @@ struct SimulationStatus {
   long steps = 0;         // CVODE internal steps, or exact-engine propagation steps
   int saturation_switches = 0;  // CVODE restarts at an actuator-limit switch
   int element_switches = 0;     // ... at a force element's switch (lift-off, touch-down, stop)
+  int spool_reversals = 0;      // ... where a hydraulic actuator's spool crosses its centre
   // Per LoopElement: the time it spent at a bound, between the located switches (exact engine:
   // 0, it runs only while no element reaches its bound); empty without elements.
   std::vector<double> element_clipped_time_s;
@@ -160,8 +161,8 @@ class CvodeSimulator {
 
 // Engine choice: kExact and kCvode as asked (kExact on a loop whose limit is reached reports a
 // failed status); kAuto runs the exact engine and falls back to CVODE when an actuator limit is
-// reached. Discrete loops always use their recursion. A loop with two inputs runs on CVODE
-// (kAuto or kCvode; kExact is a failed status), its second input `second`.
+// reached. Discrete loops always use their recursion. A loop with two inputs or a hydraulic
+// actuator runs on CVODE (kAuto or kCvode; kExact is a failed status), its second input `second`.
 class Simulator {
  public:
   SimulationStatus Simulate(const LoopModel& model, const road::Signal& input,
