@@ -59,6 +59,33 @@ std::optional<Eigen::VectorXd> SteadyRows(const sim::LoopModel& L, double s_fina
   return y;
 }
 
+// The loop without its actuator limit and force elements (their rows of Y kept: the linear v):
+// the linear model the loop is while every bound holds.
+sim::LoopModel WithoutBounds(const sim::LoopModel& L) {
+  sim::LoopModel lin = L;
+  lin.umax.resize(0);
+  lin.elements.clear();
+  lin.Bw.resize(0, 0);
+  lin.Dw.resize(0, 0);
+  return lin;
+}
+
+// Whether a linear run of the loop (U unclamped, every element row its linear v) stays within
+// the actuator limit and every element's bounds, as sim::Simulator checks a one-road run.
+bool WithinBounds(const sim::LoopModel& L, const sim::Trajectory& tr) {
+  if (L.saturates()) {
+    if (tr.U.rows() != L.num_inputs()) return false;
+    for (int i = 0; i < L.num_inputs(); ++i)
+      if (tr.U.row(i).cwiseAbs().maxCoeff() > L.umax(i)) return false;
+  }
+  for (const sim::LoopElement& e : L.elements) {
+    const int row = tr.RowIndex(e.row);
+    if (row < 0) return false;
+    if (tr.Y.row(row).maxCoeff() > e.hi || tr.Y.row(row).minCoeff() < e.lo) return false;
+  }
+  return true;
+}
+
 // Appends the Wk filter to the body acceleration and, with a seat, to the seat-pan acceleration.
 void AppendComfortRows(const Problem& problem, const metrics::LinearFilter& wk, bool body, bool at_seat,
                        sim::LoopModel* L) {
@@ -90,12 +117,19 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   // linear loop's response to it is added to the first channel's (each on the exact engine); a
   // nonlinear loop (actuator limit, rate limit, lift-off, bump stops) takes both roads in one
   // CVODE run, as its second input.
-  std::optional<sim::LoopModel> L2;
+  // A nonlinear loop first tries the sum of its two linear responses on the exact engine (as the
+  // one-road Simulator does): while no actuator limit and no element bound is reached, that is
+  // the answer; otherwise CVODE runs both roads.
+  std::optional<sim::LoopModel> L2, first_try, first_try2;
   const road::Signal* second = nullptr;
   if (sc.delayed) {
     L2 = sim::BuildLoop(P, problem_.controller, K, sc.delayed->channel);
     AppendComfortRows(problem_, wk_, comfort, seat, &*L2);
     if (L.nonlinear()) {
+      if (sc.simulation.engine != sim::Engine::kCvode && !L.has_hydraulics()) {
+        first_try = WithoutBounds(L);
+        first_try2 = WithoutBounds(*L2);
+      }
       sim::AddSecondInput(&L, *L2);
       L2.reset();
       second = &sc.delayed->input;
@@ -111,8 +145,31 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
     selection_.control = options.control;
   }
   const sim::OutputSelection* sel = options.selective ? &selection_ : nullptr;
-  out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel, second);
-  if (L2) AddDelayedResponse(&delayed_simulator_, *L2, sc, sc.simulation, sel, &out->status, &out->trajectory);
+  bool answered = false;
+  if (first_try) {
+    // The element rows (their linear v) and the forces are what the bounds are checked on.
+    sim::OutputSelection with_bounds;
+    if (sel) {
+      with_bounds = *sel;
+      for (const sim::LoopElement& e : L.elements)
+        if (std::find(with_bounds.rows.begin(), with_bounds.rows.end(), e.row) == with_bounds.rows.end())
+          with_bounds.rows.push_back(e.row);
+      with_bounds.control = true;
+    }
+    const sim::OutputSelection* try_sel = sel ? &with_bounds : nullptr;
+    sim::SimulationOptions exact = sc.simulation;
+    exact.engine = sim::Engine::kExact;
+    out->status = simulator_.Simulate(*first_try, sc.input, exact, &out->trajectory, try_sel);
+    AddDelayedResponse(&delayed_simulator_, *first_try2, sc, exact, try_sel, &out->status, &out->trajectory);
+    if (out->status.ok && WithinBounds(L, out->trajectory)) {
+      out->status.element_clipped_time_s.assign(L.elements.size(), 0.0);
+      answered = true;
+    }
+  }
+  if (!answered) {
+    out->status = simulator_.Simulate(L, sc.input, sc.simulation, &out->trajectory, sel, second);
+    if (L2) AddDelayedResponse(&delayed_simulator_, *L2, sc, sc.simulation, sel, &out->status, &out->trajectory);
+  }
   const bool rms = options.rms || !options.selective;
   const sim::LoopModel* delayed = L2 ? &*L2 : nullptr;
   ComputeScenarioMetrics(L, delayed, sc, out, options.known_stable, rms);
@@ -131,7 +188,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
       ScenarioResult twin;
       // A CVODE twin that cannot finish within its step bound is refused before it starts.
       const double estimate = other.engine == sim::Engine::kCvode ? sim::CvodeStepEstimate(L, sc.input, other) : 0.0;
-      const long bound = sim::CvodeStepBound(sc.input, other);
+      const long bound = sim::CvodeStepBound(sc.input, other, second);
       if (estimate > static_cast<double>(bound)) {
         std::ostringstream os;
         os << "skipped: CVODE would need at least " << std::setprecision(3) << estimate
@@ -141,7 +198,7 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
         out->cross_check_note = os.str();
         return;
       }
-      twin.status = checker_.Simulate(L, sc.input, other, &twin.trajectory, sel);
+      twin.status = checker_.Simulate(L, sc.input, other, &twin.trajectory, sel, second);
       if (L2) AddDelayedResponse(&delayed_checker_, *L2, sc, other, sel, &twin.status, &twin.trajectory);
       out->cross_check_engine = twin.status.engine;
       if (!twin.status.ok)

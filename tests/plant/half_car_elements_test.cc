@@ -88,32 +88,74 @@ TEST(HalfCarElements, PlantHasTheElementsOfEachAxleInOrder) {
   EXPECT_NEAR(el[3].f(pb.plant.OutputIndex("pitch_acceleration")), -3e6 * b / 2283, 1e-9);
 }
 
-TEST(HalfCarElements, WithinTheirBoundsTheOneRunIsTheSumOfTheTwoLinearResponses) {
-  const testing::DesignRun nonlinear = testing::EvaluateDesignK(QuietProblem());
+TEST(HalfCarElements, WithinTheirBoundsTheLoopIsTheSumOfTheTwoLinearResponses) {
+  // Engine auto: the sum of the two linear responses on the exact engine, kept since no bound is
+  // reached (and cross-checked by CVODE running both roads); engine cvode: that one run.
+  const testing::DesignRun first_try = testing::EvaluateDesignK(QuietProblem());
+  const testing::DesignRun nonlinear = testing::EvaluateDesignK(QuietProblem(), sim::Engine::kCvode);
   Json linear_json = QuietProblem();
   linear_json["plant"].erase("tyre_lift_off");
   linear_json["plant"].erase("bump_stop");
   const testing::DesignRun linear = testing::EvaluateDesignK(linear_json);
-  const ScenarioResult &n = nonlinear.design.scenarios.at(0), &l = linear.design.scenarios.at(0);
+  const ScenarioResult &e = first_try.design.scenarios.at(0), &n = nonlinear.design.scenarios.at(0),
+                       &l = linear.design.scenarios.at(0);
+  ASSERT_TRUE(e.status.ok) << e.status.message;
   ASSERT_TRUE(n.status.ok) << n.status.message;
   ASSERT_TRUE(l.status.ok) << l.status.message;
+  EXPECT_EQ(e.status.engine, "exact");
   EXPECT_EQ(n.status.engine, "cvode");  // both roads in one run
   EXPECT_EQ(l.status.engine, "exact");  // each road on the exact engine, added
   EXPECT_EQ(n.status.element_switches, 0);
-  EXPECT_FALSE(n.cross_check_max_rel_diff.has_value());  // a nonlinear loop has no exact twin
+  // The first try is cross-checked against the one CVODE run (rtol 1e-10); a CVODE run of a
+  // nonlinear loop has no exact twin.
+  for (const sim::Engine engine : {sim::Engine::kAuto, sim::Engine::kCvode}) {
+    Problem pb = first_try.problem;
+    for (Scenario& sc : pb.scenarios) sc.simulation.engine = engine;
+    Evaluator ev(pb);
+    EvaluationOptions o;
+    o.cross_check = true;
+    const DesignResult d = ev.Evaluate("k", "given", pb.FindDesign("k")->K, o);
+    const ScenarioResult& r = d.scenarios.at(0);
+    ASSERT_TRUE(r.status.ok) << r.status.message;
+    if (engine == sim::Engine::kAuto) {
+      ASSERT_TRUE(r.cross_check_max_rel_diff.has_value()) << r.cross_check_note;
+      EXPECT_EQ(r.cross_check_engine, "cvode");
+      EXPECT_LT(*r.cross_check_max_rel_diff, 1e-6);
+    } else {
+      EXPECT_FALSE(r.cross_check_max_rel_diff.has_value());
+    }
+  }
   const int q = nonlinear.problem.plant.num_outputs();
+  const Eigen::MatrixXd& Ye = e.trajectory.Y;
   const Eigen::MatrixXd& Yn = n.trajectory.Y;
   const Eigen::MatrixXd& Yl = l.trajectory.Y;
   ASSERT_EQ(Yn.cols(), Yl.cols());
+  ASSERT_EQ(Ye.cols(), Yl.cols());
   for (int i = 0; i < q; ++i) {
     const double scale = Yl.row(i).cwiseAbs().maxCoeff();
+    EXPECT_LE((Ye.row(i) - Yl.row(i)).cwiseAbs().maxCoeff(), 1e-12 * scale) << nonlinear.problem.plant.output_names[i];
     EXPECT_LT((Yn.row(i) - Yl.row(i)).cwiseAbs().maxCoeff(), 1e-6 * scale + 1e-15)
         << nonlinear.problem.plant.output_names[i];
   }
-  ASSERT_TRUE(n.min_tyre_load_N && n.airborne_time_s && n.time_on_stop_s);
-  EXPECT_EQ(*n.airborne_time_s, 0.0);
-  EXPECT_EQ(*n.time_on_stop_s, 0.0);
-  EXPECT_NEAR(*n.min_tyre_load_N, *l.min_tyre_load_N, 1e-6 * std::abs(*l.min_tyre_load_N));
+  for (const ScenarioResult* r : {&e, &n}) {
+    ASSERT_TRUE(r->min_tyre_load_N && r->airborne_time_s && r->time_on_stop_s);
+    EXPECT_EQ(*r->airborne_time_s, 0.0);
+    EXPECT_EQ(*r->time_on_stop_s, 0.0);
+    EXPECT_NEAR(*r->min_tyre_load_N, *l.min_tyre_load_N, 1e-6 * std::abs(*l.min_tyre_load_N));
+  }
+  // A selective evaluation (a tuner's) takes the same first try, the element rows added to it.
+  Evaluator ev(first_try.problem);
+  EvaluationOptions o;
+  o.selective = true;
+  o.outputs = {first_try.problem.plant.OutputIndex("front_suspension_deflection")};
+  ScenarioResult sel;
+  ev.EvaluateScenario(first_try.problem.FindDesign("k")->K, first_try.problem.scenarios.at(0), o, &sel);
+  ASSERT_TRUE(sel.status.ok) << sel.status.message;
+  EXPECT_EQ(sel.status.engine, "exact");
+  const int fy = sel.trajectory.RowIndex(o.outputs[0]);
+  ASSERT_GE(fy, 0);
+  EXPECT_LE((sel.trajectory.Y.row(fy) - Yl.row(o.outputs[0])).cwiseAbs().maxCoeff(),
+            1e-12 * Yl.row(o.outputs[0]).cwiseAbs().maxCoeff());
 }
 
 TEST(HalfCarElements, CvodeMatchesTheScipyHybridReference) {
