@@ -72,11 +72,17 @@ struct CvodeSimulator::Impl {
     return ulin;
   }
 
+  // The inputs at t: s, s', and the second input's s2, s2' (0 with one input).
+  struct Inputs {
+    double s, ds, s2, ds2;
+  };
+  Inputs InputsAt(double t) const { return {Input(t), InputRate(t), Input2(t), InputRate2(t)}; }
+
   // Linear value v of element j at (x, t), with u = Control(x, t) already computed.
-  double ElementValue(int j, const Eigen::Map<const Eigen::VectorXd>& xv, double t) const {
+  double ElementValue(int j, const Eigen::Map<const Eigen::VectorXd>& xv, const Inputs& in) const {
     const LoopElement& e = model->elements[j];
-    double v = e.c.dot(xv) + e.d * Input(t) + e.d1 * InputRate(t);
-    if (piece2) v += e.d_2 * Input2(t) + e.d1_2 * InputRate2(t);
+    double v = e.c.dot(xv) + e.d * in.s + e.d1 * in.ds;
+    if (piece2) v += e.d_2 * in.s2 + e.d1_2 * in.ds2;
     if (e.eu.size()) v += e.eu.dot(u);
     return v;
   }
@@ -114,10 +120,11 @@ struct CvodeSimulator::Impl {
     for (const LoopHydraulic& h : L.hydraulics)
       dv(h.pressure_state) += h.Correction(x[h.spool_state], x[h.pressure_state]);
     if (L.has_elements()) {
+      const Inputs in = self->InputsAt(t);
       for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
         const int md = self->emode[j];
         if (md == 0) continue;
-        const double v = self->ElementValue(j, xv, t);
+        const double v = self->ElementValue(j, xv, in);
         const double bound = md > 0 ? L.elements[j].hi : L.elements[j].lo;
         dv += L.Bw.col(j) * (bound - v);
       }
@@ -166,9 +173,10 @@ struct CvodeSimulator::Impl {
     }
     if (L.has_elements()) {
       self->Control(N_VGetArrayPointer(yv), t);
+      const Inputs in = self->InputsAt(t);
       for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
         const LoopElement& e = L.elements[j];
-        const double v = self->ElementValue(j, xv, t);
+        const double v = self->ElementValue(j, xv, in);
         // An infinite bound is never reached: a constant root function.
         g[2 * nsat + 2 * j] = std::isfinite(e.hi) ? v - e.hi : -1.0;
         g[2 * nsat + 2 * j + 1] = std::isfinite(e.lo) ? v - e.lo : 1.0;
@@ -196,8 +204,9 @@ struct CvodeSimulator::Impl {
       }
     if (L.has_elements()) {
       Control(N_VGetArrayPointer(y), t);
+      const Inputs in = InputsAt(t);
       for (int j = 0; j < static_cast<int>(L.elements.size()); ++j) {
-        const double v = ElementValue(j, xv, t);
+        const double v = ElementValue(j, xv, in);
         const int md = v > L.elements[j].hi ? 1 : (v < L.elements[j].lo ? -1 : 0);
         changed = changed || md != emode[j];
         SetElementMode(j, md, t);
@@ -417,10 +426,11 @@ SimulationStatus CvodeSimulator::Run(const LoopModel& model, const road::Signal&
         Eigen::Map<const Eigen::VectorXd> xv(x, N);
         const double tk = traj->t(filled);
         im.Control(x, tk);
+        const Impl::Inputs in = im.InputsAt(tk);
         for (int j = 0; j < nelem && !im.missed; ++j) {
           if (im.emode[j] != 0) continue;
           const LoopElement& e = model.elements[j];
-          const double v = im.ElementValue(j, xv, tk);
+          const double v = im.ElementValue(j, xv, in);
           // Strictly beyond, as FillOutputs clips the samples: dynamics and outputs agree.
           if (v > e.hi || v < e.lo) im.missed = true;
         }
