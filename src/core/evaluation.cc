@@ -114,12 +114,11 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
   const bool seat = options.seat_comfort && L.seat_acceleration_row >= 0;
   AppendComfortRows(problem_, wk_, comfort, seat, &L);
   // A delayed second channel (a half car's rear road): the same loop driven on that channel. A
-  // linear loop's response to it is added to the first channel's (each on the exact engine); a
-  // nonlinear loop (actuator limit, rate limit, lift-off, bump stops) takes both roads in one
-  // CVODE run, as its second input.
-  // A nonlinear loop first tries the sum of its two linear responses on the exact engine (as the
-  // one-road Simulator does): while no actuator limit and no element bound is reached, that is
-  // the answer; otherwise CVODE runs both roads.
+  // linear loop's response to it is added to the first channel's (each on the exact engine). A
+  // nonlinear loop (actuator limit, rate limit, lift-off, bump stops) first tries the same sum
+  // of its linear responses (as the one-road Simulator tries the exact engine): while no limit
+  // and no element bound is reached, that is the answer; otherwise CVODE runs both roads in one
+  // run, the delayed road the loop's second input. A hydraulic loop goes to CVODE at once.
   std::optional<sim::LoopModel> L2, first_try, first_try2;
   const road::Signal* second = nullptr;
   if (sc.delayed) {
