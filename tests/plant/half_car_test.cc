@@ -291,3 +291,32 @@ TEST(BalancedMatrixExponential, MatchesTheClosedFormOfABadlyScaledRotation) {
 
 }  // namespace
 }  // namespace gaintune
+
+namespace gaintune {
+namespace {
+
+// The 16 closed-loop poles of the half-car problem's given designs (1/30 s lags on both axles,
+// the seat coupled) against NumPy's eigvals of the independent model (tests/data/
+// half_car_closed_loop_poles.py). The loop's matrix spans K / tau ~ 1e7 next to 1 / M ~ 5e-4:
+// unbalanced, Eigen's QR iteration was off by 1.2e-6 relative; balanced first (as LAPACK
+// does), the poles agree to rounding.
+TEST(HalfCar, ClosedLoopPolesOfTheProblemsDesignsMatchNumpy) {
+  const Problem pb = testing::LoadProblem("problems/kubota-m110x-half-car.json");
+  const nlohmann::json ref = testing::ReadJson("tests/data/half_car_closed_loop_poles.json").at("designs");
+  ASSERT_EQ(ref.size(), 2u);
+  for (const auto& [name, want] : ref.items()) {
+    SCOPED_TRACE(name);
+    const sim::PoleReport pr = sim::ClosedLoopPoles(pb.plant, pb.controller, pb.FindDesign(name)->K);
+    // An integrator whose gain column is zero leaves the loop (its pole at 0).
+    ASSERT_EQ(pr.poles.size() + want.at("zero_integrator_columns").get<size_t>(), want.at("real").size());
+    for (const std::complex<double>& p : pr.poles) {
+      double best = INFINITY;
+      for (size_t i = 0; i < want.at("real").size(); ++i)
+        best = std::min(best, std::abs(p - std::complex<double>(want.at("real")[i].get<double>(), want.at("imag")[i].get<double>())));
+      EXPECT_LT(best, 1e-12 * std::max(1.0, std::abs(p))) << p;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace gaintune
