@@ -70,20 +70,21 @@ sim::LoopModel WithoutBounds(const sim::LoopModel& L) {
   return lin;
 }
 
-// Whether a linear run of the loop (U unclamped, every element row its linear v) stays within
-// the actuator limit and every element's bounds, as sim::Simulator checks a one-road run.
-bool WithinBounds(const sim::LoopModel& L, const sim::Trajectory& tr) {
+// What a linear run of the loop (U unclamped, every element row its linear v) reaches of the
+// actuator limit and the elements' bounds, as sim::Simulator checks a one-road run: "" when it
+// stays within every bound.
+std::string BoundReached(const sim::LoopModel& L, const sim::Trajectory& tr) {
   if (L.saturates()) {
-    if (tr.U.rows() != L.num_inputs()) return false;
+    if (tr.U.rows() != L.num_inputs()) return "the actuator limit (no forces sampled)";
     for (int i = 0; i < L.num_inputs(); ++i)
-      if (tr.U.row(i).cwiseAbs().maxCoeff() > L.umax(i)) return false;
+      if (tr.U.row(i).cwiseAbs().maxCoeff() > L.umax(i)) return "the actuator limit";
   }
   for (const sim::LoopElement& e : L.elements) {
     const int row = tr.RowIndex(e.row);
-    if (row < 0) return false;
-    if (tr.Y.row(row).maxCoeff() > e.hi || tr.Y.row(row).minCoeff() < e.lo) return false;
+    if (row < 0 || tr.Y.row(row).maxCoeff() > e.hi || tr.Y.row(row).minCoeff() < e.lo)
+      return "the bound of force element " + e.name;
   }
-  return true;
+  return "";
 }
 
 // Appends the Wk filter to the body acceleration and, with a seat, to the seat-pan acceleration.
@@ -160,9 +161,16 @@ void Evaluator::EvaluateScenario(const Eigen::MatrixXd& K, const Scenario& sc,
     exact.engine = sim::Engine::kExact;
     out->status = simulator_.Simulate(*first_try, sc.input, exact, &out->trajectory, try_sel);
     AddDelayedResponse(&delayed_simulator_, *first_try2, sc, exact, try_sel, &out->status, &out->trajectory);
-    if (out->status.ok && WithinBounds(L, out->trajectory)) {
-      out->status.element_clipped_time_s.assign(L.elements.size(), 0.0);
-      answered = true;
+    if (out->status.ok) {
+      const std::string reached = BoundReached(L, out->trajectory);
+      if (reached.empty()) {
+        out->status.element_clipped_time_s.assign(L.elements.size(), 0.0);
+        answered = true;
+      } else if (sc.simulation.engine == sim::Engine::kExact) {
+        out->status.ok = false;
+        out->status.message = reached + " is reached on the two roads: the loop is nonlinear and needs engine cvode";
+        answered = true;
+      }
     }
   }
   if (!answered) {

@@ -272,6 +272,14 @@ TEST(HalfCarElements, TwoInputLoopsRunOnCvodeOnly) {
   EXPECT_NE(st.message.find("second input"), std::string::npos) << st.message;
   st = simulator.Simulate(L, sc.input, o, &tr, nullptr, &sc.delayed->input);
   EXPECT_TRUE(st.ok) << st.message;
+  // Engine exact on a half car whose wheel lifts off: a failed status naming the bound.
+  const Json c = ReadJson("tests/data/half_car_elements_reference.json").at("cases").at(0);
+  const testing::DesignRun exact = testing::EvaluateDesignK(CaseProblem(c), sim::Engine::kExact);
+  const ScenarioResult& r = exact.design.scenarios.at(0);
+  EXPECT_FALSE(r.status.ok);
+  EXPECT_NE(r.status.message.find("the bound of force element front_tyre_contact is reached on the two roads"),
+            std::string::npos) << r.status.message;
+  EXPECT_NE(r.status.message.find("needs engine cvode"), std::string::npos) << r.status.message;
   // A loop built on the other channel of another size cannot be its second input.
   sim::LoopModel small = sim::BuildLoop(pb.plant, pb.controller, Eigen::MatrixXd::Zero(2, 10), sc.channel);
   EXPECT_THROW(sim::AddSecondInput(&small, L2), std::invalid_argument);
