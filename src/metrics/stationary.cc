@@ -290,11 +290,38 @@ StationaryResult StationaryDelayedRoadResponse(const Eigen::MatrixXd& A, const E
   };
   result.covariance = delayed_sum_covariance(A, -s1, -s2);
 
+  auto scale_of = [&](Eigen::Index i) {
+    return C.row(i).norm() * (s1.norm() + s2.norm()) + std::abs(d[i]) + std::abs(d2[i]);
+  };
   auto follows = [&](Eigen::Index i) {
-    const double scale = C.row(i).norm() * (s1.norm() + s2.norm()) + std::abs(d[i]) + std::abs(d2[i]);
+    const double scale = scale_of(i);
     return std::abs(g1[i]) > kDcGainRelativeTolerance * scale || std::abs(g2[i]) > kDcGainRelativeTolerance * scale;
   };
+  // An output that follows only the heights' difference (g2 = -g1: pitch) is stationary:
+  //   Y = C xi^ + g1 (r(t) - r(t - tau)),  r(t) - r(t - tau) = int_{t - tau}^t w,
+  // and E[xi^(t) w(sigma)] = -W e^(A (t - sigma)) s1 on (t - tau, t) (X2(t - tau) has not seen
+  // it yet), so var(Y) = C P C' + W tau g1^2 - 2 W g1 C J s1 with J = int_0^tau e^(A theta).
+  auto follows_difference = [&](Eigen::Index i) {
+    return follows(i) && std::abs(g1[i] + g2[i]) <= kDcGainRelativeTolerance * scale_of(i) && d_rate[i] == 0.0 &&
+           d2_rate[i] == 0.0;
+  };
   FillOutputRms(C, [&](Eigen::Index i) { return follows(i) || d_rate[i] != 0.0 || d2_rate[i] != 0.0; }, &result);
+  std::optional<Eigen::VectorXd> Js1;  // J s1, from the exponential of [A s1; 0 0] tau
+  for (Eigen::Index i = 0; i < C.rows(); ++i) {
+    if (!follows_difference(i)) continue;
+    if (!Js1) {
+      const Eigen::Index n = A.rows();
+      Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n + 1, n + 1), E;
+      M.topLeftCorner(n, n) = A * tau;
+      M.topRightCorner(n, 1) = s1 * tau;
+      BalancedMatrixExponential(M, E);
+      Js1 = E.topRightCorner(n, 1);
+    }
+    const double variance = C.row(i) * result.covariance * C.row(i).transpose() + W * tau * g1[i] * g1[i] -
+                            2 * W * g1[i] * C.row(i).dot(*Js1);
+    result.output_bounded[static_cast<std::size_t>(i)] = true;
+    result.output_rms[i] = std::sqrt(std::max(variance, 0.0));
+  }
   if (acceleration_row >= 0) {
     const Eigen::Index r = acceleration_row;
     if (follows(r)) {

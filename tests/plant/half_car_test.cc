@@ -136,9 +136,12 @@ TEST(HalfCar, StationaryComfortWithTheWheelbaseDelayMatchesFrequencyIntegration)
   EXPECT_LT(testing::RelDiff(*st.weighted_rms, ref.at("stationary_lag").at("aw")), 1e-8) << *st.weighted_rms;
   const int acc = p.plant.OutputIndex("body_acceleration");
   EXPECT_LT(testing::RelDiff(st.output_rms(acc), ref.at("stationary_lag").at("accel_rms")), 1e-5) << st.output_rms(acc);
-  // Heights that follow the road (or the two roads' difference, pitch) are not bounded here.
+  // Heights that follow the road are not bounded; pitch, which follows the two roads'
+  // difference, is: against frequency-domain integration (tests/data/half_car_pitch_reference.py).
   EXPECT_TRUE(std::isnan(st.output_rms(p.plant.OutputIndex("body_displacement"))));
-  EXPECT_TRUE(std::isnan(st.output_rms(p.plant.OutputIndex("pitch_angle"))));
+  const double pitch = st.output_rms(p.plant.OutputIndex("pitch_angle"));
+  const Json pitch_ref = testing::ReadJson("tests/data/half_car_pitch_reference.json");
+  EXPECT_LT(testing::RelDiff(pitch, pitch_ref.at("pitch_angle_rms_rad")), 1e-8) << pitch;
   EXPECT_GT(st.output_rms(p.plant.OutputIndex("front_suspension_deflection")), 0);
   // tau = 0: the frequency integral without the delay, and the single-road solution of b + b2.
   const sim::LoopModel L = sim::BuildLoop(p.plant, p.controller, p.designs[0].K, field.channel);

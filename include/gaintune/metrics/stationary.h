@@ -71,9 +71,11 @@ StationaryResult StationaryRoadResponse(const Eigen::MatrixXd& A, const Eigen::V
 // system, and E[X(t) X2(t - tau)'] = e^(A tau) P12, so
 //   cov(xi^) = P + P2 + e^(A tau) P12 + (e^(A tau) P12)'.
 // The Wk-weighted row likewise on the loop with the filter appended. An output is bounded when it
-// follows neither road's height (g = C s + d = 0 and g2 = C s2 + d2 = 0) and has no white part;
-// pitch, which follows their difference, is left out (NaN) although its variance is finite. With
-// tau = 0 this is StationaryRoadResponse with b + b2, d + d2, d_rate + d2_rate.
+// follows neither road's height (g = C s + d = 0 and g2 = C s2 + d2 = 0) and has no white part,
+// or when it follows only their difference (g2 = -g1 != 0: pitch), which is stationary:
+// Y = C xi^ + g1 (r(t) - r(t - tau)), var(Y) = C cov(xi^) C' + W tau g1^2 - 2 W g1 C J s with
+// J = int_0^tau e^(A theta) d theta (xi^(t) has seen the road velocity of (t - tau, t) through
+// -s only). With tau = 0 this is StationaryRoadResponse with b + b2, d + d2, d_rate + d2_rate.
 StationaryResult StationaryDelayedRoadResponse(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
                                                const Eigen::VectorXd& b2, const Eigen::MatrixXd& C,
                                                const Eigen::VectorXd& d, const Eigen::VectorXd& d2,
