@@ -230,16 +230,9 @@ SimulationStatus Simulator::Simulate(const LoopModel& model, const road::Signal&
                                      const OutputSelection* selection, const road::Signal* second) {
   if (selection) selection->Validate(model);
   if (model.two_inputs() || second || model.has_hydraulics()) {
-    // Two inputs (a half car's two roads in one run), or a hydraulic actuator: CVODE only.
-    if (options.engine == Engine::kExact && !model.discrete) {
-      SimulationStatus st;
-      st.ok = false;
-      st.engine = "exact";
-      st.message = model.has_hydraulics()
-                       ? "a hydraulic actuator is nonlinear (its valve's square-root flow) and needs engine cvode"
-                       : "a loop with two inputs (a half car's rear road in the same run) needs engine cvode";
-      return st;
-    }
+    // Two inputs (a half car's two roads in one run), or a hydraulic actuator: CVODE only (the
+    // exact engine refuses such a loop with its reason).
+    if (options.engine == Engine::kExact && !model.discrete) return exact_.Simulate(model, input, options, traj, selection);
     return cvode_.Simulate(model, input, options, traj, selection, second);
   }
   if (model.has_elements() && !model.discrete) {
