@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <mutex>
 #include <random>
+#include <thread>
 
 #include "gaintune/store/store.h"
 #include "store/job_id.h"
@@ -127,7 +128,19 @@ class SqliteStore : public Store {
     }
     sqlite3_busy_timeout(db_, kBusyTimeout_ms);
     try {
-      Exec("PRAGMA journal_mode=WAL");
+      // Switching a fresh database to WAL takes an exclusive lock. When several processes open
+      // it at once, SQLite can answer SQLITE_BUSY at once, without waiting in the busy handler
+      // (its deadlock avoidance: "PRAGMA journal_mode=WAL: database is locked"), so the switch
+      // is retried within the busy timeout.
+      for (int waited_ms = 0;; waited_ms += 10) {
+        const int rc = sqlite3_exec(db_, "PRAGMA journal_mode=WAL", nullptr, nullptr, nullptr);
+        if (rc == SQLITE_OK) break;
+        if ((rc != SQLITE_BUSY && rc != SQLITE_LOCKED) || waited_ms >= kBusyTimeout_ms) {
+          Exec("PRAGMA journal_mode=WAL");  // once more, to report the error with its message
+          break;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
       Exec("PRAGMA synchronous=FULL");
       Exec("PRAGMA foreign_keys=ON");
       Exec("CREATE TABLE IF NOT EXISTS jobs ("
