@@ -289,6 +289,7 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const sim::LoopM
   with_absolute.sampled = L.discrete;  // MATLAB stepinfo on a discrete model: no interpolation
   metrics::StepMetricsOptions no_absolute = with_absolute;
   no_absolute.absolute_band = 0;
+  Eigen::VectorXd row_buffer;
   for (int i = 0; i < q; ++i) {
     const int row = tr.RowIndex(i);
     if (row < 0) continue;
@@ -302,8 +303,15 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const sim::LoopM
     // plant that states no units.
     const std::string& unit = P.output_units[i];
     const bool metres = unit == "m" || unit.empty();
-    out->outputs[i] = metrics::ComputeOutputMetrics(tr.t, tr.Y.row(row).transpose(), yf, sc.input_amplitude,
-                                                    metres ? with_absolute : no_absolute);
+    // A trajectory of one row holds it contiguously; otherwise the row is copied into one buffer.
+    const metrics::StepMetricsOptions& opt = metres ? with_absolute : no_absolute;
+    if (tr.Y.rows() == 1) {
+      out->outputs[i] = metrics::ComputeOutputMetrics(tr.t, Eigen::Map<const Eigen::VectorXd>(tr.Y.data(), tr.Y.cols()),
+                                                      yf, sc.input_amplitude, opt);
+    } else {
+      row_buffer = tr.Y.row(row).transpose();
+      out->outputs[i] = metrics::ComputeOutputMetrics(tr.t, row_buffer, yf, sc.input_amplitude, opt);
+    }
   }
   const int m = tr.U.rows() == L.num_inputs() && tr.U.cols() == tr.num_samples() ? L.num_inputs() : 0;
   out->peak_control_N.resize(m);

@@ -1,10 +1,9 @@
 #include "gaintune/metrics/step_metrics.h"
 
+#include "core/kernels.h"
+
 #include <algorithm>
 #include <cmath>
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
 #include <sstream>
 #include <stdexcept>
 
@@ -30,46 +29,8 @@ const char* VocabularyKind<metrics::SettlingStatus>() {
 namespace gaintune::metrics {
 namespace {
 
-// max, min and finiteness of y in one pass with four independent accumulators (the reductions
-// are otherwise bound by the latency of one max/add chain).
-struct Extrema {
-  double max = -INFINITY, min = INFINITY;
-  bool finite = true;
-};
-
-Extrema FindExtrema(const double* y, Eigen::Index n) {
-  Extrema r;
-  Eigen::Index k = 0;
-#if defined(__SSE2__)
-  __m128d mx0 = _mm_set1_pd(-INFINITY), mx1 = mx0, mn0 = _mm_set1_pd(INFINITY), mn1 = mn0;
-  __m128d z0 = _mm_setzero_pd(), z1 = z0;  // sum of (y - y): 0 exactly when every y is finite
-  for (; k + 4 <= n; k += 4) {
-    const __m128d a = _mm_loadu_pd(y + k), b = _mm_loadu_pd(y + k + 2);
-    mx0 = _mm_max_pd(mx0, a);
-    mx1 = _mm_max_pd(mx1, b);
-    mn0 = _mm_min_pd(mn0, a);
-    mn1 = _mm_min_pd(mn1, b);
-    z0 = _mm_add_pd(z0, _mm_sub_pd(a, a));
-    z1 = _mm_add_pd(z1, _mm_sub_pd(b, b));
-  }
-  double mx[2], mn[2], z[2];
-  _mm_storeu_pd(mx, _mm_max_pd(mx0, mx1));
-  _mm_storeu_pd(mn, _mm_min_pd(mn0, mn1));
-  _mm_storeu_pd(z, _mm_add_pd(z0, z1));
-  r.max = std::max(mx[0], mx[1]);
-  r.min = std::min(mn[0], mn[1]);
-  double zs = z[0] + z[1];
-#else
-  double zs = 0;
-#endif
-  for (; k < n; ++k) {
-    r.max = std::max(r.max, y[k]);
-    r.min = std::min(r.min, y[k]);
-    zs += y[k] - y[k];
-  }
-  r.finite = zs == 0;
-  return r;
-}
+using kernels::Extrema;
+using kernels::FindExtrema;
 
 }  // namespace
 

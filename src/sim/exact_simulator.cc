@@ -26,6 +26,7 @@
 
 #include "gaintune/sim/simulator.h"
 #include "gaintune/core/dense.h"
+#include "core/kernels.h"
 #include "sim/grid_walk.h"
 
 namespace gaintune::sim {
@@ -139,6 +140,7 @@ struct ExactSimulator::Cache {
   std::deque<RowEntry> row_entries;  // the first row_used belong to the current loop
   size_t row_used = 0;
   Eigen::MatrixXd Ccl_rows, Hrows, Hx;   // selected rows: r x N, their augmented form r x Na
+  Eigen::MatrixXd E1T;                   // RowFull's grid-step exponential, transposed
   Eigen::VectorXd dcl_rows, d1_rows;
   Eigen::VectorXd xcur;
   Entry step;          // one full grid step of a polynomial piece (short runs), valid if step_h > 0
@@ -245,6 +247,7 @@ struct ExactSimulator::Cache {
     // loops (Eigen's dynamic row-times-matrix costs more in dispatch than its 49 multiply-adds).
     double cur[64], nxt[64];
     const bool small = Na <= 64;
+    if (small) E1T = E1.transpose();
     for (Eigen::Index i = 0; i < r && small; ++i) {
       for (Eigen::Index c = 0; c < Na; ++c) cur[c] = Hrows(i, c);
       const bool is_y = i < ry;
@@ -252,12 +255,8 @@ struct ExactSimulator::Cache {
       const Eigen::Index rr = is_y ? ry : ru, i0 = is_y ? i : i - ry, ld = R.rows();
       double* out = R.data();
       for (int j = 1; j <= kRowBlock; ++j) {
-        for (Eigen::Index c = 0; c < Na; ++c) {
-          const double* col = E1.data() + c * Na;
-          double acc = 0;
-          for (Eigen::Index m2 = 0; m2 < Na; ++m2) acc += cur[m2] * col[m2];
-          nxt[c] = acc;
-        }
+        // nxt_c = 0 + cur_0 E1(0, c) + cur_1 E1(1, c) + ..., in that order: E1' cur.
+        kernels::MatVec(E1T, cur, nxt);
         const Eigen::Index row = (j - 1) * rr + i0;
         for (Eigen::Index c = 0; c < Na; ++c) {
           out[c * ld + row] = nxt[c];
@@ -439,7 +438,8 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
       if (b == 0) {
         walk::Augment(p, traj->t(kb), sinusoid, traj->xi.col(kb), &w);
       } else {
-        c.next.noalias() = SB * c.starts.col(b - 1);
+        c.next.resize(N);
+        kernels::MatVec(SB, c.starts.col(b - 1).data(), c.next.data());
         walk::Augment(p, traj->t(kb), sinusoid, c.next, &w);
       }
       c.starts.col(b) = w;
@@ -449,7 +449,7 @@ SimulationStatus ExactSimulator::Simulate(const LoopModel& model, const road::Si
     double* out = traj->xi.data() + static_cast<Eigen::Index>(k + 1) * N;
     if (full > 0) {
       Eigen::Map<Eigen::MatrixXd> X(out, static_cast<Eigen::Index>(kBlock) * N, full);
-      X.noalias() = e.S * c.starts.leftCols(full);
+      kernels::Product(e.S, c.starts.leftCols(full), X);
     }
     const int rest = L - full * kBlock;
     if (rest > 0) {
@@ -606,44 +606,43 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     const int Na = static_cast<int>(e.TB.cols());
     const int nblocks = (L + kRowBlock - 1) / kRowBlock;
     c.starts.resize(Na, nblocks);
+    // Each block start from the previous one, written in place: xi rows by E^B, then the input's.
     for (int b = 0; b < nblocks; ++b) {
-      const int kb = k + b * kRowBlock;
-      if (b > 0) {
-        c.next.noalias() = e.TB * c.starts.col(b - 1);
-        xi.swap(c.next);
-      }
-      walk::Augment(p, traj->t(kb), sinusoid, xi, &c.w);
-      c.starts.col(b) = c.w;
+      double* col = c.starts.data() + static_cast<Eigen::Index>(b) * Na;
+      if (b > 0) kernels::MatVec(e.TB, col - Na, col);
+      else std::copy(xi.data(), xi.data() + N, col);
+      walk::AugmentInput(p, traj->t(k + b * kRowBlock), sinusoid, N, col);
     }
     const int full = L / kRowBlock, rest = L - full * kRowBlock;
     if (full > 0) {
       if (ry > 0) {
         Eigen::Map<Eigen::MatrixXd> X(traj->Y.data() + static_cast<Eigen::Index>(k + 1) * ry,
                                       static_cast<Eigen::Index>(kRowBlock) * ry, full);
-        X.noalias() = e.Ry * c.starts.leftCols(full);
+        kernels::Product(e.Ry, c.starts.leftCols(full), X);
       }
       if (ru > 0) {
         Eigen::Map<Eigen::MatrixXd> X(traj->U.data() + static_cast<Eigen::Index>(k + 1) * ru,
                                       static_cast<Eigen::Index>(kRowBlock) * ru, full);
-        X.noalias() = e.Ru * c.starts.leftCols(full);
+        kernels::Product(e.Ru, c.starts.leftCols(full), X);
       }
     }
     if (rest > 0) {
       const Eigen::Index k0 = static_cast<Eigen::Index>(k + 1) + static_cast<Eigen::Index>(full) * kRowBlock;
       if (ry > 0) {
         Eigen::Map<Eigen::VectorXd> x(traj->Y.data() + k0 * ry, static_cast<Eigen::Index>(rest) * ry);
-        x.noalias() = e.Ry.topRows(static_cast<Eigen::Index>(rest) * ry) * c.starts.col(full);
+        kernels::MatVec(e.Ry.topRows(static_cast<Eigen::Index>(rest) * ry), c.starts.col(full).data(), x.data());
       }
       if (ru > 0) {
         Eigen::Map<Eigen::VectorXd> x(traj->U.data() + k0 * ru, static_cast<Eigen::Index>(rest) * ru);
-        x.noalias() = e.Ru.topRows(static_cast<Eigen::Index>(rest) * ru) * c.starts.col(full);
+        kernels::MatVec(e.Ru.topRows(static_cast<Eigen::Index>(rest) * ru), c.starts.col(full).data(), x.data());
       }
     }
     // The state at t_{k+L}.
     const Eigen::MatrixXd& T = rest > 0 ? Cache::Tail(&e, rest, N) : e.TB;
-    c.next.noalias() = T * c.starts.col(rest > 0 ? full : full - 1);
+    c.next.resize(N);
+    kernels::MatVec(T, c.starts.col(rest > 0 ? full : full - 1).data(), c.next.data());
     xi.swap(c.next);
-    finite = c.starts.allFinite() && xi.allFinite();
+    finite = kernels::FindExtrema(c.starts.data(), c.starts.size()).finite && xi.allFinite();
     st.steps += L;
   };
 
@@ -719,12 +718,14 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
         u[2 * j + 1] = p[j].c1;
       }
     }
-    c.sGU.noalias() = z.G * c.sU;
+    c.sGU.resize(N, nb);
+    kernels::Product(z.G, c.sU, c.sGU);
     c.sX0.resize(N, nb);
     c.sX0.col(0) = xi;
     for (int b = 1; b < nb; ++b) c.sX0.col(b).noalias() = z.PhiB * c.sX0.col(b - 1) + c.sGU.col(b - 1);
-    c.sY.noalias() = z.O * c.sX0;
-    c.sY.noalias() += z.Tz * c.sU;
+    c.sY.resize(z.O.rows(), nb);
+    kernels::Product(z.O, c.sX0, c.sY);
+    kernels::Product(z.Tz, c.sU, c.sY, true);
     // Sample k + j is held by piece + j (polynomial: s = c0 + c1 (t - start)); the stacked
     // samples are contiguous, r numbers each.
     {

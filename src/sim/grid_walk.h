@@ -22,19 +22,24 @@ inline const std::vector<road::SignalPiece>& PiecesOrZero(const road::Signal& in
 }
 
 // w = [xi; p; c1; a sin(theta); a cos(theta)] at time t of piece p (InputGeneratorStep's state).
+// The input generator's entries w[N..] of the augmented state at time t (w[0..N) is xi).
+inline void AugmentInput(const road::SignalPiece& p, double t, bool sinusoid, int N, double* w) {
+  const double tau = t - p.start_s;
+  w[N] = p.c0 + p.c1 * tau;
+  w[N + 1] = p.c1;
+  if (sinusoid) {
+    const double th = p.omega * tau + p.phase;
+    w[N + 2] = p.amplitude * std::sin(th);
+    w[N + 3] = p.amplitude * std::cos(th);
+  }
+}
+
 inline void Augment(const road::SignalPiece& p, double t, bool sinusoid, const Eigen::Ref<const Eigen::VectorXd>& xi,
                     Eigen::VectorXd* w) {
   const int N = static_cast<int>(xi.size());
   w->resize(AugmentedInputSize(N, sinusoid));
-  const double tau = t - p.start_s;
   w->head(N) = xi;
-  (*w)(N) = p.c0 + p.c1 * tau;
-  (*w)(N + 1) = p.c1;
-  if (sinusoid) {
-    const double th = p.omega * tau + p.phase;
-    (*w)(N + 2) = p.amplitude * std::sin(th);
-    (*w)(N + 3) = p.amplitude * std::cos(th);
-  }
+  AugmentInput(p, t, sinusoid, N, w->data());
 }
 
 // Full grid steps [t_j, t_j+1] from sample k that end at or before brk (to within eps), on the

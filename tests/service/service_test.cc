@@ -369,7 +369,9 @@ TEST(ServiceOpenApi, DocumentListsExactlyTheRoutesAndEveryRouteAnswers) {
 TEST(ServiceDurability, KillNineKeepsFinishedJobsAndResumesTheRunningOneFromItsCheckpoint) {
   TempDir dir;
   const std::string data = dir.path + "/data";
-  const std::vector<std::string> args = {"--workers", "1", "--checkpoint-interval", "1"};
+  // A checkpoint every 0.2 s: the kill comes early in the ISRES run (its 60 000 evaluations take
+  // about a second in a release build, so a 1 s interval found it nearly done).
+  const std::vector<std::string> args = {"--workers", "1", "--checkpoint-interval", "0.2"};
   std::string done, running, done_result;
   json cobyla_finished;
   {

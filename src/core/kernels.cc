@@ -1,0 +1,219 @@
+#include "core/kernels.h"
+
+#include <algorithm>
+
+#if defined(__x86_64__) && defined(__SSE2__)
+#include <immintrin.h>
+#endif
+
+// The AVX2 product replicates the summation order of Eigen 3.4's SSE2 kernel; with a wider Eigen
+// build (AVX, FMA) there is nothing to replicate and Eigen runs.
+#if defined(__x86_64__) && defined(__SSE2__) && !defined(__AVX__) && !defined(__FMA__) && \
+    (defined(__GNUC__) || defined(__clang__)) && EIGEN_VERSION_AT_LEAST(3, 4, 0) && !EIGEN_VERSION_AT_LEAST(3, 4, 90)
+#define GAINTUNE_AVX2_KERNELS 1
+#else
+#define GAINTUNE_AVX2_KERNELS 0
+#endif
+
+namespace gaintune::kernels {
+namespace {
+
+#if GAINTUNE_AVX2_KERNELS
+// C(i, j) for 4 R rows and C columns: acc = +0, then acc = acc + A(i, k) B(k, j) for k = 0 ..
+// depth-1 with a rounded multiply and a rounded add, as Eigen's gebp_kernel does it for rows in
+// its two-packet panels (every row when rows % 4 == 0) with one accumulator per entry. The store
+// is acc (Eigen: 0 + 1 acc) or C + acc (Eigen: C + 1 acc).
+template <int R, int NC>
+__attribute__((target("avx2"))) inline void Micro(const double* A, Eigen::Index lda, const double* B, Eigen::Index ldb,
+                                                   double* C, Eigen::Index ldc, Eigen::Index depth, bool accumulate) {
+  __m256d acc[R][NC];
+  for (int r = 0; r < R; ++r)
+    for (int c = 0; c < NC; ++c) acc[r][c] = _mm256_setzero_pd();
+  for (Eigen::Index k = 0; k < depth; ++k) {
+    __m256d a[R];
+    for (int r = 0; r < R; ++r) a[r] = _mm256_loadu_pd(A + k * lda + 4 * r);
+    for (int c = 0; c < NC; ++c) {
+      const __m256d b = _mm256_broadcast_sd(B + c * ldb + k);
+      for (int r = 0; r < R; ++r) acc[r][c] = _mm256_add_pd(acc[r][c], _mm256_mul_pd(a[r], b));
+    }
+  }
+  for (int c = 0; c < NC; ++c)
+    for (int r = 0; r < R; ++r) {
+      double* out = C + c * ldc + 4 * r;
+      _mm256_storeu_pd(out, accumulate ? _mm256_add_pd(_mm256_loadu_pd(out), acc[r][c]) : acc[r][c]);
+    }
+}
+
+template <int NC>
+__attribute__((target("avx2"))) void Columns(const double* A, Eigen::Index lda, const double* B, Eigen::Index ldb,
+                                              double* C, Eigen::Index ldc, Eigen::Index M, Eigen::Index depth,
+                                              bool accumulate) {
+  Eigen::Index i = 0;
+  for (; i + 8 <= M; i += 8) Micro<2, NC>(A + i, lda, B, ldb, C + i, ldc, depth, accumulate);
+  if (i < M) Micro<1, NC>(A + i, lda, B, ldb, C + i, ldc, depth, accumulate);
+}
+
+__attribute__((target("avx2"))) void ProductAvx2(const double* A, Eigen::Index lda, const double* B, Eigen::Index ldb,
+                                                 double* C, Eigen::Index ldc, Eigen::Index M, Eigen::Index depth,
+                                                 Eigen::Index N, bool accumulate) {
+  Eigen::Index j = 0;
+  for (; j + 4 <= N; j += 4) Columns<4>(A, lda, B + j * ldb, ldb, C + j * ldc, ldc, M, depth, accumulate);
+  for (; j < N; ++j) Columns<1>(A, lda, B + j * ldb, ldb, C + j * ldc, ldc, M, depth, accumulate);
+}
+
+// Four independent accumulators per reduction (one max/min chain is latency-bound); NaN is
+// flagged by an unordered compare, an infinity shows in the max or min.
+__attribute__((target("avx2"))) Extrema FindExtremaAvx2(const double* y, Eigen::Index n) {
+  Extrema r;
+  Eigen::Index k = 0;
+  if (n >= 16) {
+    __m256d mx[4], mn[4], nan[4];
+    for (int i = 0; i < 4; ++i) {
+      mx[i] = _mm256_set1_pd(-INFINITY);
+      mn[i] = _mm256_set1_pd(INFINITY);
+      nan[i] = _mm256_setzero_pd();
+    }
+    for (; k + 16 <= n; k += 16)
+      for (int i = 0; i < 4; ++i) {
+        const __m256d a = _mm256_loadu_pd(y + k + 4 * i);
+        mx[i] = _mm256_max_pd(mx[i], a);
+        mn[i] = _mm256_min_pd(mn[i], a);
+        nan[i] = _mm256_or_pd(nan[i], _mm256_cmp_pd(a, a, _CMP_UNORD_Q));
+      }
+    const __m256d m = _mm256_max_pd(_mm256_max_pd(mx[0], mx[1]), _mm256_max_pd(mx[2], mx[3]));
+    const __m256d l = _mm256_min_pd(_mm256_min_pd(mn[0], mn[1]), _mm256_min_pd(mn[2], mn[3]));
+    const __m256d u = _mm256_or_pd(_mm256_or_pd(nan[0], nan[1]), _mm256_or_pd(nan[2], nan[3]));
+    alignas(32) double mv[4], lv[4];
+    _mm256_store_pd(mv, m);
+    _mm256_store_pd(lv, l);
+    for (int i = 0; i < 4; ++i) {
+      r.max = std::max(r.max, mv[i]);
+      r.min = std::min(r.min, lv[i]);
+    }
+    if (_mm256_movemask_pd(u) != 0) r.finite = false;
+  }
+  for (; k < n; ++k) {
+    if (y[k] != y[k]) r.finite = false;
+    r.max = std::max(r.max, y[k]);
+    r.min = std::min(r.min, y[k]);
+  }
+  if (!(r.max < INFINITY && r.min > -INFINITY) && n > 0) r.finite = false;
+  return r;
+}
+#endif
+
+bool ReplicaApplies(Eigen::Index M, Eigen::Index depth, Eigen::Index N) {
+  // Eigen's path for these shapes: gebp (not the coefficient-based product of tiny sizes, not
+  // GEMV for one column), one depth block (its kc is at least 254 on any L1 of 16 KiB or more),
+  // every row in its two-packet panels (rows and every row panel a multiple of 4).
+  return M >= 4 && M % 4 == 0 && N >= 2 && depth >= 1 && depth <= 128 && M + depth + N >= 20;
+}
+
+}  // namespace
+
+bool Avx2Available() {
+#if GAINTUNE_AVX2_KERNELS
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+#else
+  return false;
+#endif
+}
+
+void Product(const Eigen::Ref<const Eigen::MatrixXd>& lhs, const Eigen::Ref<const Eigen::MatrixXd>& rhs,
+             Eigen::Ref<Eigen::MatrixXd> dst, bool accumulate, Isa isa) {
+  eigen_assert(lhs.cols() == rhs.rows() && dst.rows() == lhs.rows() && dst.cols() == rhs.cols());
+#if GAINTUNE_AVX2_KERNELS
+  const bool avx2 = isa == Isa::kAvx2 || (isa == Isa::kAuto && Avx2Available());
+  if (avx2 && ReplicaApplies(lhs.rows(), lhs.cols(), rhs.cols())) {
+    ProductAvx2(lhs.data(), lhs.outerStride(), rhs.data(), rhs.outerStride(), dst.data(), dst.outerStride(),
+                lhs.rows(), lhs.cols(), rhs.cols(), accumulate);
+    return;
+  }
+#else
+  (void)isa;
+#endif
+  if (accumulate) dst.noalias() += lhs * rhs;
+  else dst.noalias() = lhs * rhs;
+}
+
+void MatVec(const Eigen::Ref<const Eigen::MatrixXd>& A, const double* x, double* y) {
+  const Eigen::Index M = A.rows(), N = A.cols(), ld = A.outerStride();
+#if GAINTUNE_AVX2_KERNELS
+  // Eigen's column-major GEMV (one column block below 128 columns): y_i = 0 + A_i0 x_0 + A_i1 x_1
+  // + ..., in that order, a rounded multiply and a rounded add each; the loop over i is
+  // vectorised by the compiler without changing any y_i's order.
+  if (N < 128 && M * N <= 4096) {
+    // Four rows at a time in registers (independent chains), then the rest one by one.
+    const double* a = A.data();
+    Eigen::Index i = 0;
+    for (; i + 4 <= M; i += 4) {
+      double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+      for (Eigen::Index j = 0; j < N; ++j) {
+        const double xj = x[j];
+        const double* c = a + j * ld + i;
+        s0 += c[0] * xj;
+        s1 += c[1] * xj;
+        s2 += c[2] * xj;
+        s3 += c[3] * xj;
+      }
+      y[i] = s0;
+      y[i + 1] = s1;
+      y[i + 2] = s2;
+      y[i + 3] = s3;
+    }
+    for (; i < M; ++i) {
+      double s0 = 0;
+      for (Eigen::Index j = 0; j < N; ++j) s0 += a[j * ld + i] * x[j];
+      y[i] = s0;
+    }
+    return;
+  }
+#endif
+  Eigen::Map<Eigen::VectorXd>(y, M).noalias() = A * Eigen::Map<const Eigen::VectorXd>(x, N);
+}
+
+Extrema FindExtrema(const double* y, Eigen::Index n, Isa isa) {
+#if GAINTUNE_AVX2_KERNELS
+  const bool avx2 = isa == Isa::kAvx2 || (isa == Isa::kAuto && Avx2Available());
+  if (avx2) {
+    const Extrema r = FindExtremaAvx2(y, n);
+    if (r.finite) return r;  // otherwise the portable pass (its max and min on NaN)
+  }
+#else
+  (void)isa;
+#endif
+  Extrema r;
+  Eigen::Index k = 0;
+  bool nan = false;
+#if defined(__SSE2__)
+  __m128d mx[4], mn[4], un[4];
+  for (int i = 0; i < 4; ++i) {
+    mx[i] = _mm_set1_pd(-INFINITY);
+    mn[i] = _mm_set1_pd(INFINITY);
+    un[i] = _mm_setzero_pd();
+  }
+  for (; k + 8 <= n; k += 8)
+    for (int i = 0; i < 4; ++i) {
+      const __m128d a = _mm_loadu_pd(y + k + 2 * i);
+      mx[i] = _mm_max_pd(mx[i], a);
+      mn[i] = _mm_min_pd(mn[i], a);
+      un[i] = _mm_or_pd(un[i], _mm_cmpunord_pd(a, a));
+    }
+  double mv[2], lv[2];
+  _mm_storeu_pd(mv, _mm_max_pd(_mm_max_pd(mx[0], mx[1]), _mm_max_pd(mx[2], mx[3])));
+  _mm_storeu_pd(lv, _mm_min_pd(_mm_min_pd(mn[0], mn[1]), _mm_min_pd(mn[2], mn[3])));
+  r.max = std::max(mv[0], mv[1]);
+  r.min = std::min(lv[0], lv[1]);
+  nan = _mm_movemask_pd(_mm_or_pd(_mm_or_pd(un[0], un[1]), _mm_or_pd(un[2], un[3]))) != 0;
+#endif
+  for (; k < n; ++k) {
+    if (y[k] != y[k]) nan = true;
+    r.max = std::max(r.max, y[k]);
+    r.min = std::min(r.min, y[k]);
+  }
+  r.finite = !nan && (n == 0 || (r.max < INFINITY && r.min > -INFINITY));
+  return r;
+}
+
+}  // namespace gaintune::kernels
