@@ -1,4 +1,5 @@
 #include "gaintune/core/evaluation.h"
+
 #include "gaintune/core/dense.h"
 
 #include <algorithm>
@@ -8,6 +9,7 @@
 
 #include "gaintune/metrics/stationary.h"
 #include "gaintune/road/iso8608.h"
+#include "core/kernels.h"
 
 namespace gaintune {
 namespace {
@@ -244,6 +246,25 @@ void Evaluator::AddDelayedResponse(sim::Simulator* engine, const sim::LoopModel&
   if (traj->xi.size() == d.xi.size()) traj->xi += d.xi;
 }
 
+namespace {
+
+// A tyre's load W + F_dyn over a trajectory row: its minimum, min_k (y_k + W) = (min_k y_k) + W
+// exactly (adding W is monotone in floating point), and, when asked, the time it is negative
+// (NegativeTime, 0 when the minimum is not negative: the load row is formed only then).
+struct TyreLoad {
+  double min = NAN, negative_time = 0;
+};
+TyreLoad TyreLoadOf(const sim::Trajectory& tr, int row, double W, bool negative_time) {
+  TyreLoad r;
+  const Eigen::Index K = tr.Y.cols(), R = tr.Y.rows();
+  if (K == 0) return r;
+  r.min = kernels::StridedMin(tr.Y.data() + row, K, R) + W;
+  if (negative_time && r.min < 0) r.negative_time = NegativeTime(tr.t, tr.Y.row(row).transpose().array() + W);
+  return r;
+}
+
+}  // namespace
+
 void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const sim::LoopModel* delayed, const Scenario& sc,
                                        ScenarioResult* out, bool known_stable, bool rms) const {
   const auto& P = problem_.plant;
@@ -355,11 +376,11 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const sim::LoopM
     if (roles.rear_static_tyre_load_N > 0) {
       const double W = roles.rear_static_tyre_load_N;
       worst(&out->max_tyre_load_ratio, peak / W, true);
-      const Eigen::VectorXd load = tr.Y.row(tr.RowIndex(roles.rear_dynamic_tyre_force)).transpose().array() + W;
       const int contact = roles.rear_tyre_contact_element;
-      worst(&out->min_tyre_load_N, contact >= 0 ? std::max(0.0, load.minCoeff()) : load.minCoeff(), false);
-      worst(&out->airborne_time_s,
-            contact >= 0 ? out->status.element_clipped_time_s.at(contact) : NegativeTime(tr.t, load), true);
+      const TyreLoad load = TyreLoadOf(tr, tr.RowIndex(roles.rear_dynamic_tyre_force), W, contact < 0);
+      worst(&out->min_tyre_load_N, contact >= 0 ? std::max(0.0, load.min) : load.min, false);
+      worst(&out->airborne_time_s, contact >= 0 ? out->status.element_clipped_time_s.at(contact) : load.negative_time,
+            true);
     }
   }
   // Every engine that runs a loop with elements reports their time at a bound (the exact
@@ -376,14 +397,13 @@ void Evaluator::ComputeScenarioMetrics(const sim::LoopModel& L, const sim::LoopM
     worst(&out->max_dynamic_tyre_force_N, peak, true);
     if (roles.static_tyre_load_N > 0) {
       worst(&out->max_tyre_load_ratio, peak / roles.static_tyre_load_N, true);
-      const auto load = tr.Y.row(tr.RowIndex(roles.dynamic_tyre_force)).array() + roles.static_tyre_load_N;
       const int contact = roles.tyre_contact_element;
+      const TyreLoad load = TyreLoadOf(tr, tr.RowIndex(roles.dynamic_tyre_force), roles.static_tyre_load_N, contact < 0);
       // A tyre that lifts off carries no less than zero (the sum Fs + g(v) rounds to 1e-10 N).
-      worst(&out->min_tyre_load_N, contact >= 0 ? std::max(0.0, load.minCoeff()) : load.minCoeff(), false);
+      worst(&out->min_tyre_load_N, contact >= 0 ? std::max(0.0, load.min) : load.min, false);
       // With lift-off: the time between the located lift-off and touch-down; on the linear
       // tyre: the time its load (linear between samples) is negative.
-      worst(&out->airborne_time_s,
-            contact >= 0 ? out->status.element_clipped_time_s.at(contact) : NegativeTime(tr.t, load.matrix().transpose()),
+      worst(&out->airborne_time_s, contact >= 0 ? out->status.element_clipped_time_s.at(contact) : load.negative_time,
             true);
     }
   }

@@ -44,21 +44,30 @@ __attribute__((target("avx2"))) inline void Micro(const double* A, Eigen::Index 
     }
 }
 
+// Row blocks of rows_per_block rows (0: one block) whose depth grows by depth_per_block a block.
+struct Triangle {
+  Eigen::Index rows_per_block = 0, depth_per_block = 0;
+  Eigen::Index Depth(Eigen::Index last_row, Eigen::Index depth) const {
+    if (rows_per_block <= 0) return depth;
+    return std::min(depth, depth_per_block * (last_row / rows_per_block + 1));
+  }
+};
+
 template <int NC>
 __attribute__((target("avx2"))) void Columns(const double* A, Eigen::Index lda, const double* B, Eigen::Index ldb,
                                               double* C, Eigen::Index ldc, Eigen::Index M, Eigen::Index depth,
-                                              bool accumulate) {
+                                              bool accumulate, Triangle tri) {
   Eigen::Index i = 0;
-  for (; i + 8 <= M; i += 8) Micro<2, NC>(A + i, lda, B, ldb, C + i, ldc, depth, accumulate);
-  if (i < M) Micro<1, NC>(A + i, lda, B, ldb, C + i, ldc, depth, accumulate);
+  for (; i + 8 <= M; i += 8) Micro<2, NC>(A + i, lda, B, ldb, C + i, ldc, tri.Depth(i + 7, depth), accumulate);
+  if (i < M) Micro<1, NC>(A + i, lda, B, ldb, C + i, ldc, tri.Depth(i + 3, depth), accumulate);
 }
 
 __attribute__((target("avx2"))) void ProductAvx2(const double* A, Eigen::Index lda, const double* B, Eigen::Index ldb,
                                                  double* C, Eigen::Index ldc, Eigen::Index M, Eigen::Index depth,
-                                                 Eigen::Index N, bool accumulate) {
+                                                 Eigen::Index N, bool accumulate, Triangle tri = {}) {
   Eigen::Index j = 0;
-  for (; j + 4 <= N; j += 4) Columns<4>(A, lda, B + j * ldb, ldb, C + j * ldc, ldc, M, depth, accumulate);
-  for (; j < N; ++j) Columns<1>(A, lda, B + j * ldb, ldb, C + j * ldc, ldc, M, depth, accumulate);
+  for (; j + 4 <= N; j += 4) Columns<4>(A, lda, B + j * ldb, ldb, C + j * ldc, ldc, M, depth, accumulate, tri);
+  for (; j < N; ++j) Columns<1>(A, lda, B + j * ldb, ldb, C + j * ldc, ldc, M, depth, accumulate, tri);
 }
 
 // Four independent accumulators per reduction (one max/min chain is latency-bound); NaN is
@@ -173,6 +182,26 @@ void MatVec(const Eigen::Ref<const Eigen::MatrixXd>& A, const double* x, double*
   Eigen::Map<Eigen::VectorXd>(y, M).noalias() = A * Eigen::Map<const Eigen::VectorXd>(x, N);
 }
 
+void ProductBlockLower(const Eigen::Ref<const Eigen::MatrixXd>& lhs, const Eigen::Ref<const Eigen::MatrixXd>& rhs,
+                       Eigen::Ref<Eigen::MatrixXd> dst, bool accumulate, Eigen::Index rows_per_block,
+                       Eigen::Index depth_per_block, Isa isa) {
+  eigen_assert(lhs.cols() == rhs.rows() && dst.rows() == lhs.rows() && dst.cols() == rhs.cols());
+  eigen_assert(rows_per_block > 0 && depth_per_block > 0);
+#if GAINTUNE_AVX2_KERNELS
+  const bool avx2 = isa == Isa::kAvx2 || (isa == Isa::kAuto && Avx2Available());
+  if (avx2 && ReplicaApplies(lhs.rows(), lhs.cols(), rhs.cols())) {
+    ProductAvx2(lhs.data(), lhs.outerStride(), rhs.data(), rhs.outerStride(), dst.data(), dst.outerStride(),
+                lhs.rows(), lhs.cols(), rhs.cols(), accumulate, Triangle{rows_per_block, depth_per_block});
+    return;
+  }
+#else
+  (void)isa;
+  (void)rows_per_block;
+  (void)depth_per_block;
+#endif
+  Product(lhs, rhs, dst, accumulate, Isa::kPortable);
+}
+
 Extrema FindExtrema(const double* y, Eigen::Index n, Isa isa) {
 #if GAINTUNE_AVX2_KERNELS
   const bool avx2 = isa == Isa::kAvx2 || (isa == Isa::kAuto && Avx2Available());
@@ -214,6 +243,16 @@ Extrema FindExtrema(const double* y, Eigen::Index n, Isa isa) {
   }
   r.finite = !nan && (n == 0 || (r.max < INFINITY && r.min > -INFINITY));
   return r;
+}
+
+double StridedMin(const double* y, Eigen::Index n, Eigen::Index stride) {
+  if (stride == 1) return FindExtrema(y, n).min;
+  double m[4] = {INFINITY, INFINITY, INFINITY, INFINITY};
+  Eigen::Index k = 0;
+  for (; k + 4 <= n; k += 4)
+    for (int i = 0; i < 4; ++i) m[i] = std::min(m[i], y[(k + i) * stride]);
+  for (; k < n; ++k) m[0] = std::min(m[0], y[k * stride]);
+  return std::min(std::min(m[0], m[1]), std::min(m[2], m[3]));
 }
 
 }  // namespace gaintune::kernels

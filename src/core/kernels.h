@@ -23,6 +23,13 @@ bool Avx2Available();
 void Product(const Eigen::Ref<const Eigen::MatrixXd>& lhs, const Eigen::Ref<const Eigen::MatrixXd>& rhs,
              Eigen::Ref<Eigen::MatrixXd> dst, bool accumulate = false, Isa isa = Isa::kAuto);
 
+// The same product for a block lower-triangular lhs: row i has zeros beyond its first
+// depth_per_block * (i / rows_per_block + 1) columns. Those terms are skipped; each adds an exact
+// zero, so with a finite rhs the value is Product's bit for bit.
+void ProductBlockLower(const Eigen::Ref<const Eigen::MatrixXd>& lhs, const Eigen::Ref<const Eigen::MatrixXd>& rhs,
+                       Eigen::Ref<Eigen::MatrixXd> dst, bool accumulate, Eigen::Index rows_per_block,
+                       Eigen::Index depth_per_block, Isa isa = Isa::kAuto);
+
 // y = A x (y of A.rows(), x of A.cols(), neither aliasing the other), the value Eigen's
 // y.noalias() = A * x gives: small products in plain loops, without Eigen's dispatch.
 void MatVec(const Eigen::Ref<const Eigen::MatrixXd>& A, const double* x, double* y);
@@ -34,5 +41,8 @@ struct Extrema {
   bool finite = true;
 };
 Extrema FindExtrema(const double* y, Eigen::Index n, Isa isa = Isa::kAuto);
+
+// The smallest of y[0], y[stride], ..., y[(n - 1) stride] (n >= 1, no NaN): four chains.
+double StridedMin(const double* y, Eigen::Index n, Eigen::Index stride);
 
 }  // namespace gaintune::kernels

@@ -22,6 +22,7 @@
 #include <limits>
 #include <sstream>
 #include <string>
+#include <vector>
 
 
 #include "gaintune/sim/simulator.h"
@@ -160,7 +161,8 @@ struct ExactSimulator::Cache {
     Eigen::MatrixXd G;     // block i = Phi^(B-1-i) Gm: N x 2B
     Eigen::MatrixXd PhiB;  // Phi^B
   } sampled;
-  Eigen::MatrixXd sU, sX0, sGU, sY;
+  std::vector<double> sUbuf;  // a stretch's step inputs, 2 kSampledBlock a block
+  Eigen::MatrixXd sX0, sGU, sY;
 
   void Generator(double h, bool sinusoid, double omega) { InputGeneratorStep(Acl, bcl, h, sinusoid, omega, &M); }
 
@@ -664,16 +666,24 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
   const double eps = 1e-9 * dt;
   auto stretch = [&](int k, int piece, bool* go_on) -> int {
     if (P - piece <= kMinStretch) return 0;
+    constexpr int B = kSampledBlock;
+    // The stretch's steps, and their inputs [p(t_j); c1] (step j at 2 j) in the same pass over
+    // the pieces; padded with zeros to whole blocks below.
+    const int most = std::min(K - 1 - k, P - 1 - piece);
+    if (static_cast<int>(c.sUbuf.size()) < 2 * (most + B)) c.sUbuf.resize(2 * (most + B));
+    double* u = c.sUbuf.data();
     int n = 0;
-    while (k + n + 1 < K && piece + n + 1 < P) {
-      const road::SignalPiece& p = pieces[piece + n];
-      if (p.amplitude != 0 || std::abs(traj->t(k + n + 1) - traj->t(k + n) - dt) > eps ||
-          std::abs(pieces[piece + n + 1].start_s - traj->t(k + n + 1)) > eps)
-        break;
-      ++n;
+    {
+      const double* t = traj->t.data() + k;
+      const road::SignalPiece* p = pieces.data() + piece;
+      for (; n < most; ++n) {
+        if (p[n].amplitude != 0 || std::abs(t[n + 1] - t[n] - dt) > eps || std::abs(p[n + 1].start_s - t[n + 1]) > eps)
+          break;
+        u[2 * n] = p[n].c0 + p[n].c1 * (t[n] - p[n].start_s);
+        u[2 * n + 1] = p[n].c1;
+      }
     }
     if (n < kMinStretch) return 0;
-    constexpr int B = kSampledBlock;
     ensure_step();
     const int r = ry + ru;
     Cache::Sampled& z = c.sampled;
@@ -707,46 +717,40 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     }
     // Inputs of every step, a column per block (zero beyond the stretch).
     const int nb = (n + B - 1) / B;
-    c.sU.resize(2 * B, nb);
-    if (n % B) c.sU.col(nb - 1).setZero();
-    {
-      double* u = c.sU.data();  // column-major: step j at 2 j
-      const double* t = traj->t.data() + k;
-      const road::SignalPiece* p = pieces.data() + piece;
-      for (int j = 0; j < n; ++j) {
-        u[2 * j] = p[j].c0 + p[j].c1 * (t[j] - p[j].start_s);
-        u[2 * j + 1] = p[j].c1;
-      }
-    }
+    std::fill(u + 2 * n, u + 2 * B * nb, 0.0);
+    const Eigen::Map<const Eigen::MatrixXd> sU(u, 2 * B, nb);
     c.sGU.resize(N, nb);
-    kernels::Product(z.G, c.sU, c.sGU);
+    kernels::Product(z.G, sU, c.sGU);
     c.sX0.resize(N, nb);
     c.sX0.col(0) = xi;
     for (int b = 1; b < nb; ++b) c.sX0.col(b).noalias() = z.PhiB * c.sX0.col(b - 1) + c.sGU.col(b - 1);
     c.sY.resize(z.O.rows(), nb);
     kernels::Product(z.O, c.sX0, c.sY);
-    kernels::Product(z.Tz, c.sU, c.sY, true);
+    kernels::ProductBlockLower(z.Tz, sU, c.sY, true, r, 2);  // Tz's blocks above the diagonal are 0
     // Sample k + j is held by piece + j (polynomial: s = c0 + c1 (t - start)); the stacked
     // samples are contiguous, r numbers each.
+    // s at sample j < n is step j's p(t_j), already in u; at sample n from its own piece.
     {
       const double* hs = c.Hx.data() + static_cast<Eigen::Index>(N) * r;
       const double* col = c.sY.data();
-      const double* t = traj->t.data() + k;
-      const road::SignalPiece* p = pieces.data() + piece;
-      double* y = traj->Y.data() + static_cast<Eigen::Index>(k) * ry;
-      double* u = traj->U.data() + static_cast<Eigen::Index>(k) * ru;
-      for (int j = 1; j <= n; ++j) {
-        const double sv = p[j].c0 + p[j].c1 * (t[j] - p[j].start_s);
-        const double* v = col + static_cast<Eigen::Index>(j - 1) * r;
-        for (int i = 0; i < ry; ++i) y[static_cast<Eigen::Index>(j) * ry + i] = v[i] + hs[i] * sv;
-        for (int i = 0; i < ru; ++i) u[static_cast<Eigen::Index>(j) * ru + i] = v[ry + i] + hs[ry + i] * sv;
+      const road::SignalPiece& last = pieces[piece + n];
+      const double s_last = last.c0 + last.c1 * (traj->t(k + n) - last.start_s);
+      for (int i = 0; i < r; ++i) {
+        const bool is_y = i < ry;
+        const int rows = is_y ? ry : ru;
+        double* out = (is_y ? traj->Y.data() + i : traj->U.data() + (i - ry)) + static_cast<Eigen::Index>(k) * rows;
+        const double h = hs[i];
+        const double* v = col + i;
+        for (int j = 1; j < n; ++j)
+          out[static_cast<Eigen::Index>(j) * rows] = v[static_cast<Eigen::Index>(j - 1) * r] + h * u[2 * j];
+        out[static_cast<Eigen::Index>(n) * rows] = v[static_cast<Eigen::Index>(n - 1) * r] + h * s_last;
       }
     }
     hold = piece + n;
     // The state at t_{k+n}: from the last block's start, its remaining steps one by one.
     xi = c.sX0.col(nb - 1);
     for (int j = (nb - 1) * B; j < n; ++j) step_once(pieces[piece + j], k + j);
-    finite = xi.allFinite() && c.sY.allFinite();
+    finite = xi.allFinite() && kernels::FindExtrema(c.sY.data(), c.sY.size()).finite;
     st.steps += n;
     *go_on = finite;
     return n;

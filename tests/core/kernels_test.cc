@@ -44,6 +44,34 @@ TEST(Kernels, ProductIsEigensProductBitForBit) {
   EXPECT_GT(replica, 300) << "shapes the AVX2 kernel takes: " << replica << " of " << compared;
 }
 
+TEST(Kernels, BlockLowerProductSkipsOnlyZeros) {
+  // The exact engine's sampled-road Toeplitz matrix: r rows a block, two columns a step.
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g;
+  for (int r : {1, 2, 3, 4, 5, 8})
+    for (int acc = 0; acc < 2; ++acc) {
+      const int B = 16, n = 37;
+      Eigen::MatrixXd T = Eigen::MatrixXd::Zero(B * r, 2 * B), U(2 * B, n), C0(B * r, n);
+      for (int j = 1; j <= B; ++j)
+        for (int i = 0; i < 2 * j; ++i)
+          for (int q = 0; q < r; ++q) T((j - 1) * r + q, i) = g(rng) * std::exp2(g(rng) * 8);
+      for (Eigen::Index i = 0; i < U.size(); ++i) U.data()[i] = g(rng) * std::exp2(g(rng) * 8);
+      for (Eigen::Index i = 0; i < C0.size(); ++i) C0.data()[i] = g(rng);
+      Eigen::MatrixXd fast = C0, full = C0;
+      ProductBlockLower(T, U, fast, acc == 1, r, 2);
+      Product(T, U, full, acc == 1, Isa::kPortable);
+      EXPECT_TRUE(SameBits(fast, full)) << "r = " << r << (acc ? " (+=)" : "");
+      // A nonzero above the stated triangle is not read: the result shows it.
+      if (r == 4 && Avx2Available()) {
+        Eigen::MatrixXd T2 = T;
+        T2(0, 2 * B - 1) = 1.0;
+        Eigen::MatrixXd skipped = C0;
+        ProductBlockLower(T2, U, skipped, acc == 1, r, 2);
+        EXPECT_TRUE(SameBits(skipped, fast));
+      }
+    }
+}
+
 TEST(Kernels, ProductOfIntegersIsExactOnBlocksOfLargerMatrices) {
   // Small integers: every partial sum is exact, so any correct product equals the triple loop.
   // Blocks of larger matrices exercise the leading dimensions.
