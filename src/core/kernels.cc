@@ -53,13 +53,66 @@ struct Triangle {
   }
 };
 
+// The last rows when rows % 4 >= 2: Eigen's one-packet panel (2 rows, SSE2). For its groups of
+// four columns (Split) the terms of the first depth & ~7 steps go to two accumulators, even k
+// and odd k, added together before the remaining steps; single columns have one accumulator.
+template <int NC, bool Split>
+__attribute__((target("avx2"))) inline void Micro2(const double* A, Eigen::Index lda, const double* B,
+                                                    Eigen::Index ldb, double* C, Eigen::Index ldc, Eigen::Index depth,
+                                                    bool accumulate) {
+  __m128d acc[NC], odd[NC];
+  for (int c = 0; c < NC; ++c) acc[c] = odd[c] = _mm_setzero_pd();
+  Eigen::Index k = 0;
+  if (Split) {
+    const Eigen::Index peeled = depth & ~Eigen::Index(7);
+    for (; k < peeled; k += 2) {
+      const __m128d a0 = _mm_loadu_pd(A + k * lda), a1 = _mm_loadu_pd(A + (k + 1) * lda);
+      for (int c = 0; c < NC; ++c) {
+        acc[c] = _mm_add_pd(acc[c], _mm_mul_pd(a0, _mm_set1_pd(B[c * ldb + k])));
+        odd[c] = _mm_add_pd(odd[c], _mm_mul_pd(a1, _mm_set1_pd(B[c * ldb + k + 1])));
+      }
+    }
+    for (int c = 0; c < NC; ++c) acc[c] = _mm_add_pd(acc[c], odd[c]);
+  }
+  for (; k < depth; ++k) {
+    const __m128d a = _mm_loadu_pd(A + k * lda);
+    for (int c = 0; c < NC; ++c) acc[c] = _mm_add_pd(acc[c], _mm_mul_pd(a, _mm_set1_pd(B[c * ldb + k])));
+  }
+  for (int c = 0; c < NC; ++c) {
+    double* out = C + c * ldc;
+    _mm_storeu_pd(out, accumulate ? _mm_add_pd(_mm_loadu_pd(out), acc[c]) : acc[c]);
+  }
+}
+
+// The last row when rows is odd: Eigen's scalar path, one accumulator per entry.
+template <int NC>
+inline void Micro1(const double* A, Eigen::Index lda, const double* B, Eigen::Index ldb, double* C, Eigen::Index ldc,
+                   Eigen::Index depth, bool accumulate) {
+  double acc[NC];
+  for (int c = 0; c < NC; ++c) acc[c] = 0;
+  for (Eigen::Index k = 0; k < depth; ++k) {
+    const double a = A[k * lda];
+    for (int c = 0; c < NC; ++c) acc[c] += a * B[c * ldb + k];
+  }
+  for (int c = 0; c < NC; ++c) C[c * ldc] = accumulate ? C[c * ldc] + acc[c] : acc[c];
+}
+
 template <int NC>
 __attribute__((target("avx2"))) void Columns(const double* A, Eigen::Index lda, const double* B, Eigen::Index ldb,
                                               double* C, Eigen::Index ldc, Eigen::Index M, Eigen::Index depth,
                                               bool accumulate, Triangle tri) {
   Eigen::Index i = 0;
   for (; i + 8 <= M; i += 8) Micro<2, NC>(A + i, lda, B, ldb, C + i, ldc, tri.Depth(i + 7, depth), accumulate);
-  if (i < M) Micro<1, NC>(A + i, lda, B, ldb, C + i, ldc, tri.Depth(i + 3, depth), accumulate);
+  if (i + 4 <= M) {
+    Micro<1, NC>(A + i, lda, B, ldb, C + i, ldc, tri.Depth(i + 3, depth), accumulate);
+    i += 4;
+  }
+  // Rows beyond the last multiple of 4 (never with a triangle: ProductBlockLower takes rows % 4 == 0).
+  if (i + 2 <= M) {
+    Micro2<NC, NC == 4>(A + i, lda, B, ldb, C + i, ldc, depth, accumulate);
+    i += 2;
+  }
+  if (i < M) Micro1<NC>(A + i, lda, B, ldb, C + i, ldc, depth, accumulate);
 }
 
 __attribute__((target("avx2"))) void ProductAvx2(const double* A, Eigen::Index lda, const double* B, Eigen::Index ldb,
@@ -111,11 +164,19 @@ __attribute__((target("avx2"))) Extrema FindExtremaAvx2(const double* y, Eigen::
 }
 #endif
 
+// The largest depth Eigen's gebp takes in one block on this machine (its kc bound from the L1
+// size it reads from the processor: (l1 - mr nr 8) / ((mr + nr) 8), a multiple of 8).
+Eigen::Index OneDepthBlock() {
+  static const Eigen::Index kc = std::max<Eigen::Index>(((Eigen::l1CacheSize() - 4 * 4 * 8) / ((4 + 4) * 8)) & ~7, 1);
+  return kc;
+}
+
 bool ReplicaApplies(Eigen::Index M, Eigen::Index depth, Eigen::Index N) {
   // Eigen's path for these shapes: gebp (not the coefficient-based product of tiny sizes, not
-  // GEMV for one column), one depth block (its kc is at least 254 on any L1 of 16 KiB or more),
-  // every row in its two-packet panels (rows and every row panel a multiple of 4).
-  return M >= 4 && M % 4 == 0 && N >= 2 && depth >= 1 && depth <= 128 && M + depth + N >= 20;
+  // GEMV for one row or column), in one depth block. Its row panels are multiples of 4 (mr) but
+  // the last, so the rows beyond the last multiple of 4 are the matrix's last rows, in its
+  // one-packet and scalar paths.
+  return M >= 2 && N >= 2 && depth >= 1 && depth <= OneDepthBlock() && M + depth + N >= 20;
 }
 
 }  // namespace
@@ -189,7 +250,7 @@ void ProductBlockLower(const Eigen::Ref<const Eigen::MatrixXd>& lhs, const Eigen
   eigen_assert(rows_per_block > 0 && depth_per_block > 0);
 #if GAINTUNE_AVX2_KERNELS
   const bool avx2 = isa == Isa::kAvx2 || (isa == Isa::kAuto && Avx2Available());
-  if (avx2 && ReplicaApplies(lhs.rows(), lhs.cols(), rhs.cols())) {
+  if (avx2 && lhs.rows() % 4 == 0 && ReplicaApplies(lhs.rows(), lhs.cols(), rhs.cols())) {
     ProductAvx2(lhs.data(), lhs.outerStride(), rhs.data(), rhs.outerStride(), dst.data(), dst.outerStride(),
                 lhs.rows(), lhs.cols(), rhs.cols(), accumulate, Triangle{rows_per_block, depth_per_block});
     return;

@@ -180,7 +180,8 @@ struct ExactSimulator::Cache {
     P = E;  // e^{G j h}
     e->S.topRows(N) = P.topRows(N);
     for (int j = 2; j <= kBlock; ++j) {
-      Pn.noalias() = P * E;
+      Pn.resize(Na, Na);
+      kernels::Product(P, E, Pn);
       P.swap(Pn);
       e->S.middleRows(static_cast<Eigen::Index>(j - 1) * N, N) = P.topRows(N);
     }
@@ -277,7 +278,10 @@ struct ExactSimulator::Cache {
         e.Ru.middleRows((j - 1) * ru, ru) = Rj.bottomRows(ru);
       }
     }
-    for (int i = 1; i <= kRowBlockLog2; ++i) e.pow[i].noalias() = e.pow[i - 1] * e.pow[i - 1];
+    for (int i = 1; i <= kRowBlockLog2; ++i) {
+      e.pow[i].resize(Na, Na);
+      kernels::Product(e.pow[i - 1], e.pow[i - 1], e.pow[i]);
+    }
     e.TB = e.pow[kRowBlockLog2].topRows(N);
     return e;
   }

@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "gaintune/core/vocabulary.h"
+#include "core/kernels.h"
 
 namespace gaintune {
 
@@ -126,6 +127,28 @@ void AddRank1(Eigen::MatrixXd* X, const Eigen::VectorXd& v, const Eigen::VectorX
   }
 }
 
+// X += v r' + w q' in one pass: x = (x + v_i r_k) + w_i q_k, the two AddRank1 calls' value
+// (a term whose vector is zero is left out, as AddRank1 leaves it).
+void AddRank2(Eigen::MatrixXd* X, const Eigen::VectorXd& v, const Eigen::VectorXd& r, const Eigen::VectorXd& w,
+              const Eigen::VectorXd& q) {
+  const bool use_v = v.size() != 0 && !(v.array() == 0).all(), use_w = w.size() != 0 && !(w.array() == 0).all();
+  if (!use_v || !use_w) {
+    AddRank1(X, v, r);
+    AddRank1(X, w, q);
+    return;
+  }
+  const Eigen::Index n = X->rows(), K = X->cols();
+  double* x = X->data();
+  const double *vv = v.data(), *ww = w.data();
+  for (Eigen::Index k = 0; k < K; ++k, x += n) {
+    const double rk = r(k), qk = q(k);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double a = x[i] + vv[i] * rk;
+      x[i] = a + ww[i] * qk;
+    }
+  }
+}
+
 Eigen::MatrixXd SelectRows(const Eigen::MatrixXd& M, const std::vector<int>& rows) {
   Eigen::MatrixXd out(static_cast<Eigen::Index>(rows.size()), M.cols());
   for (size_t i = 0; i < rows.size(); ++i) out.row(static_cast<Eigen::Index>(i)) = M.row(rows[i]);
@@ -196,8 +219,8 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
     if (model.saturates())
       for (int i = 0; i < m; ++i)
         traj->U.row(i) = traj->U.row(i).cwiseMax(-model.umax(i)).cwiseMin(model.umax(i));
-    traj->Y.noalias() = C0 * traj->xi;
-    traj->Y.noalias() += Du * traj->U;
+    kernels::Product(C0, traj->xi, traj->Y);
+    kernels::Product(Du, traj->U, traj->Y, true);
     AddRank1(&traj->Y, d0, traj->s);
     if (two) AddRank1(&traj->Y, d0_2, traj->s2);
     // Force elements: Y += Dw (g(v) - v), v from the state, the limited force and the input.
@@ -214,11 +237,14 @@ void FillOutputs(const LoopModel& model, Trajectory* traj, const OutputSelection
     // Linear: Y = (C0 + Du Cu) xi + (d0 + Du du) s + d1 s', one product over the samples.
     const Eigen::MatrixXd Ccl = C0 + Du * model.Cu;
     const Eigen::VectorXd dcl = d0 + Du * model.du;
-    traj->Y.noalias() = Ccl * traj->xi;
-    AddRank1(&traj->Y, dcl, traj->s);
+    kernels::Product(Ccl, traj->xi, traj->Y);
     if (two) {
+      AddRank1(&traj->Y, dcl, traj->s);
       const Eigen::VectorXd dcl_2 = d0_2 + Du * model.du_2;
       AddRank1(&traj->Y, dcl_2, traj->s2);
+    } else {
+      AddRank2(&traj->Y, dcl, traj->s, d1, traj->ds);  // the d1 s' term below, in the same pass
+      return;
     }
   }
   AddRank1(&traj->Y, d1, traj->ds);

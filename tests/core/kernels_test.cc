@@ -21,9 +21,9 @@ TEST(Kernels, ProductIsEigensProductBitForBit) {
   if (!Avx2Available()) GTEST_SKIP() << "no AVX2 kernels on this build or machine";
   std::mt19937_64 rng(7);
   std::normal_distribution<double> g;
-  const int rows[] = {4, 8, 12, 20, 64, 128, 192, 1024, 6, 63};
+  const int rows[] = {2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 20, 63, 64, 66, 128, 192, 1027};
   const int depths[] = {1, 2, 7, 8, 9, 10, 16, 17, 33, 40};
-  const int cols[] = {1, 2, 3, 4, 5, 9, 156, 157, 600};
+  const int cols[] = {1, 2, 3, 4, 5, 9, 156, 157, 301};
   int compared = 0, replica = 0;
   for (int M : rows)
     for (int D : depths)
@@ -39,9 +39,9 @@ TEST(Kernels, ProductIsEigensProductBitForBit) {
           Product(A, B, eigen, acc == 1, Isa::kPortable);
           EXPECT_TRUE(SameBits(fast, eigen)) << M << " x " << D << " times " << D << " x " << N << (acc ? " (+=)" : "");
           ++compared;
-          replica += M % 4 == 0 && N >= 2 && M + D + N >= 20;
+          replica += M >= 2 && N >= 2 && M + D + N >= 20;
         }
-  EXPECT_GT(replica, 300) << "shapes the AVX2 kernel takes: " << replica << " of " << compared;
+  EXPECT_GT(replica, 2500) << "shapes the AVX2 kernel takes: " << replica << " of " << compared;
 }
 
 TEST(Kernels, BlockLowerProductSkipsOnlyZeros) {
