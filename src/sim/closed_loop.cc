@@ -87,16 +87,36 @@ void CheckGain(const plant::StateSpace& plant, const ControllerStructure& s, con
 }
 
 // Appends `extra` states after the loop's own (zero rows and columns of A0, Bu, b0, C0, Cu, the
-// elements' c and Bw).
+// elements' c and Bw, and the second input's b0_2).
 void AppendStates(LoopModel* L, int extra) {
   const int N0 = L->num_states(), N = N0 + extra;
+  const bool two = L->two_inputs();
   L->A0.conservativeResizeLike(Eigen::MatrixXd::Zero(N, N));
   L->Bu.conservativeResizeLike(Eigen::MatrixXd::Zero(N, L->num_inputs()));
   L->b0.conservativeResizeLike(Eigen::VectorXd::Zero(N));
+  if (two) L->b0_2.conservativeResizeLike(Eigen::VectorXd::Zero(N));
   L->C0.conservativeResizeLike(Eigen::MatrixXd::Zero(L->num_rows(), N));
   L->Cu.conservativeResizeLike(Eigen::MatrixXd::Zero(L->num_inputs(), N));
   for (LoopElement& e : L->elements) e.c.conservativeResizeLike(Eigen::RowVectorXd::Zero(N));
   if (L->has_elements()) L->Bw.conservativeResizeLike(Eigen::MatrixXd::Zero(N, L->Bw.cols()));
+}
+
+// Appends a zero output row named `name` (C0, Du, d0, d1, Dw and the second input's d0_2, d1_2);
+// returns its index.
+int AppendRow(LoopModel* L, const std::string& name) {
+  const int R = L->num_rows();
+  const bool two = L->two_inputs();
+  L->C0.conservativeResizeLike(Eigen::MatrixXd::Zero(R + 1, L->num_states()));
+  L->Du.conservativeResizeLike(Eigen::MatrixXd::Zero(R + 1, L->num_inputs()));
+  L->d0.conservativeResizeLike(Eigen::VectorXd::Zero(R + 1));
+  L->d1.conservativeResizeLike(Eigen::VectorXd::Zero(R + 1));
+  if (L->has_elements()) L->Dw.conservativeResizeLike(Eigen::MatrixXd::Zero(R + 1, L->Dw.cols()));
+  if (two) {
+    L->d0_2.conservativeResizeLike(Eigen::VectorXd::Zero(R + 1));
+    L->d1_2.conservativeResizeLike(Eigen::VectorXd::Zero(R + 1));
+  }
+  L->row_names.push_back(name);
+  return R;
 }
 
 // What the first N0 state rows, the outputs and the elements took from input i (Bu, Du, eu) they
@@ -234,13 +254,9 @@ void AddSeat(const plant::StateSpace& plant, const std::vector<int>& integrated_
     throw std::invalid_argument("BuildLoop: the plant's seat attachment is inconsistent");
   if (L->d1(acc) != 0)
     throw std::invalid_argument("BuildLoop: a seat needs a body acceleration that does not follow the input's derivative");
-  const int N0 = L->num_states(), N = N0 + 4, m = L->num_inputs(), R0 = L->num_rows();
+  const int N0 = L->num_states();
   const Eigen::RowVector4d g(at.params.seat_stiffness_N_per_m, at.params.seat_damping_Ns_per_m, 0, 0);  // F_seat = g w
   const Eigen::RowVector4d ga = g / at.body_mass_kg;  // F_seat's share of a
-  Eigen::MatrixXd A0 = Eigen::MatrixXd::Zero(N, N), Bu = Eigen::MatrixXd::Zero(N, m);
-  A0.topLeftCorner(N0, N0) = L->A0;
-  Bu.topRows(N0) = L->Bu;
-  A0.block(0, N0, n, 4) = at.body_force * g;
   // F_seat's share of the other rows it moves (at.output_force), and of their integrators.
   auto share = [&](int row) -> Eigen::RowVector4d {
     if (row == acc) return ga;
@@ -249,41 +265,23 @@ void AddSeat(const plant::StateSpace& plant, const std::vector<int>& integrated_
   };
   if (at.output_force.size() != 0 && at.output_force.size() != L->num_plant_outputs)
     throw std::invalid_argument("BuildLoop: the seat attachment's output_force must have one entry per plant output");
-  for (size_t a = 0; a < integrated_rows.size(); ++a)
-    if (integrated_rows[a] == acc || at.output_force.size()) A0.block(n + a, N0, 1, 4) = h * share(integrated_rows[a]);
   // a = C0(acc) xi + ga w + Du(acc) u + d0(acc) s + Dw(acc) (g(v) - v);  w' = A_s w + B_s a.
-  A0.block(N0, 0, 4, N0) = f.B * L->C0.row(acc);
-  A0.bottomRightCorner(4, 4) = f.A + f.B * ga;
-  Bu.bottomRows(4) = f.B * L->Du.row(acc);
-  Eigen::VectorXd b0 = Eigen::VectorXd::Zero(N);
-  b0.head(N0) = L->b0;
-  b0.tail(4) = f.B * L->d0(acc);
-  if (L->has_elements()) {
-    Eigen::MatrixXd Bw = Eigen::MatrixXd::Zero(N, L->Bw.cols());
-    Bw.topRows(N0) = L->Bw;
-    Bw.bottomRows(4) = f.B * L->Dw.row(acc);
-    L->Bw = std::move(Bw);
-    for (LoopElement& e : L->elements) e.c.conservativeResizeLike(Eigen::RowVectorXd::Zero(N));
-  }
-  Eigen::MatrixXd C0 = Eigen::MatrixXd::Zero(R0 + 1, N);
-  C0.topLeftCorner(R0, N0) = L->C0;
-  C0.block(acc, N0, 1, 4) = ga;
+  const Eigen::RowVectorXd c_acc = L->C0.row(acc);
+  AppendStates(L, 4);
+  const int R0 = AppendRow(L, "seat_acceleration");
+  L->A0.block(0, N0, n, 4) = at.body_force * g;
+  for (size_t a = 0; a < integrated_rows.size(); ++a)
+    if (integrated_rows[a] == acc || at.output_force.size()) L->A0.block(n + a, N0, 1, 4) = h * share(integrated_rows[a]);
+  L->A0.block(N0, 0, 4, N0) = f.B * c_acc;
+  L->A0.bottomRightCorner(4, 4) = f.A + f.B * ga;
+  L->Bu.bottomRows(4) = f.B * L->Du.row(acc);
+  L->b0.tail(4) = f.B * L->d0(acc);
+  if (L->has_elements()) L->Bw.bottomRows(4) = f.B * L->Dw.row(acc);
+  L->C0.block(acc, N0, 1, 4) = ga;
   for (int i = 0; i < at.output_force.size(); ++i)
-    if (i != acc && at.output_force(i) != 0) C0.block(i, N0, 1, 4) = at.output_force(i) * g;
-  C0.block(R0, N0, 1, 4) = f.C;
-  Eigen::MatrixXd Cu = Eigen::MatrixXd::Zero(m, N);
-  Cu.leftCols(N0) = L->Cu;
-  L->Du.conservativeResizeLike(Eigen::MatrixXd::Zero(R0 + 1, m));
-  L->d0.conservativeResizeLike(Eigen::VectorXd::Zero(R0 + 1));
-  L->d1.conservativeResizeLike(Eigen::VectorXd::Zero(R0 + 1));
-  if (L->has_elements()) L->Dw.conservativeResizeLike(Eigen::MatrixXd::Zero(R0 + 1, L->Dw.cols()));
-  L->A0 = std::move(A0);
-  L->Bu = std::move(Bu);
-  L->b0 = std::move(b0);
-  L->C0 = std::move(C0);
-  L->Cu = std::move(Cu);
+    if (i != acc && at.output_force(i) != 0) L->C0.block(i, N0, 1, 4) = at.output_force(i) * g;
+  L->C0.block(R0, N0, 1, 4) = f.C;
   L->seat_acceleration_row = R0;
-  L->row_names.push_back("seat_acceleration");
 }
 
 void CheckActuators(const plant::StateSpace& plant, const ControllerStructure& s) {
@@ -448,57 +446,23 @@ int AppendOutputFilter(LoopModel* L, int row, const Eigen::MatrixXd& A, const Ei
   if (L->d1(row) != 0)
     throw std::invalid_argument("AppendOutputFilter: row '" + L->row_names[row] +
                                 "' depends on the input's derivative");
-  const int N = L->num_states(), nf = static_cast<int>(A.rows()), m = L->num_inputs();
-  const int R = L->num_rows();
-  Eigen::MatrixXd A0 = Eigen::MatrixXd::Zero(N + nf, N + nf);
-  A0.topLeftCorner(N, N) = L->A0;
-  A0.block(N, 0, nf, N) = B * L->C0.row(row);
-  A0.bottomRightCorner(nf, nf) = A;
-  Eigen::MatrixXd Bu(N + nf, m);
-  Bu.topRows(N) = L->Bu;
-  Bu.bottomRows(nf) = B * L->Du.row(row);
-  Eigen::VectorXd b0(N + nf);
-  b0.head(N) = L->b0;
-  b0.tail(nf) = B.col(0) * L->d0(row);
-  Eigen::MatrixXd Cu = Eigen::MatrixXd::Zero(m, N + nf);
-  Cu.leftCols(N) = L->Cu;
-  Eigen::MatrixXd C0 = Eigen::MatrixXd::Zero(R + 1, N + nf);
-  C0.topLeftCorner(R, N) = L->C0;
-  C0.block(R, N, 1, nf) = C;
-  Eigen::MatrixXd Du = Eigen::MatrixXd::Zero(R + 1, m);
-  Du.topRows(R) = L->Du;
-  Eigen::VectorXd d0 = Eigen::VectorXd::Zero(R + 1), d1 = Eigen::VectorXd::Zero(R + 1);
-  d0.head(R) = L->d0;
-  d1.head(R) = L->d1;
-  const int ne = static_cast<int>(L->elements.size());
-  if (ne > 0) {
-    Eigen::MatrixXd Bw = Eigen::MatrixXd::Zero(N + nf, ne);
-    Bw.topRows(N) = L->Bw;
-    Bw.bottomRows(nf) = B * L->Dw.row(row);
-    Eigen::MatrixXd Dw = Eigen::MatrixXd::Zero(R + 1, ne);
-    Dw.topRows(R) = L->Dw;
-    L->Bw = std::move(Bw);
-    L->Dw = std::move(Dw);
-    for (LoopElement& e : L->elements) e.c.conservativeResizeLike(Eigen::RowVectorXd::Zero(N + nf));
-  }
-  L->A0 = std::move(A0);
-  L->Bu = std::move(Bu);
-  L->b0 = std::move(b0);
-  L->Cu = std::move(Cu);
-  L->C0 = std::move(C0);
-  L->Du = std::move(Du);
-  L->d0 = std::move(d0);
-  L->d1 = std::move(d1);
-  if (L->two_inputs()) {
-    if (L->d1_2(row) != 0)
-      throw std::invalid_argument("AppendOutputFilter: row '" + L->row_names[row] +
-                                  "' depends on the second input's derivative");
-    L->b0_2.conservativeResize(N + nf);
-    L->b0_2.tail(nf) = B.col(0) * L->d0_2(row);
-    L->d0_2.conservativeResizeLike(Eigen::VectorXd::Zero(R + 1));
-    L->d1_2.conservativeResizeLike(Eigen::VectorXd::Zero(R + 1));
-  }
-  L->row_names.push_back(name);
+  if (L->two_inputs() && L->d1_2(row) != 0)
+    throw std::invalid_argument("AppendOutputFilter: row '" + L->row_names[row] +
+                                "' depends on the second input's derivative");
+  const int N = L->num_states(), nf = static_cast<int>(A.rows());
+  // The filter's input is the row: y = C0 xi + Du u + d0 s (+ d0_2 s_2) + Dw (g(v) - v).
+  const Eigen::RowVectorXd c = L->C0.row(row), du = L->Du.row(row);
+  const Eigen::RowVectorXd dw = L->has_elements() ? Eigen::RowVectorXd(L->Dw.row(row)) : Eigen::RowVectorXd();
+  const double d0 = L->d0(row), d0_2 = L->two_inputs() ? L->d0_2(row) : 0.0;
+  AppendStates(L, nf);
+  const int R = AppendRow(L, name);
+  L->A0.block(N, 0, nf, N) = B * c;
+  L->A0.bottomRightCorner(nf, nf) = A;
+  L->Bu.bottomRows(nf) = B * du;
+  L->b0.tail(nf) = B.col(0) * d0;
+  if (L->two_inputs()) L->b0_2.tail(nf) = B.col(0) * d0_2;
+  if (L->has_elements()) L->Bw.bottomRows(nf) = B * dw;
+  L->C0.block(R, N, 1, nf) = C;
   return R;
 }
 
