@@ -727,7 +727,12 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     kernels::Product(z.G, sU, c.sGU);
     c.sX0.resize(N, nb);
     c.sX0.col(0) = xi;
-    for (int b = 1; b < nb; ++b) c.sX0.col(b).noalias() = z.PhiB * c.sX0.col(b - 1) + c.sGU.col(b - 1);
+    for (int b = 1; b < nb; ++b) {  // Phi^B xi0 + (G U)_b, the product first (as Eigen's A x + v)
+      double* x = c.sX0.col(b).data();
+      kernels::MatVec(z.PhiB, c.sX0.col(b - 1).data(), x);
+      const double* gu = c.sGU.col(b - 1).data();
+      for (int i = 0; i < N; ++i) x[i] += gu[i];
+    }
     c.sY.resize(z.O.rows(), nb);
     kernels::Product(z.O, c.sX0, c.sY);
     kernels::ProductBlockLower(z.Tz, sU, c.sY, true, r, 2);  // Tz's blocks above the diagonal are 0
