@@ -3,11 +3,14 @@
 
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "gaintune/core/evaluation.h"
@@ -115,6 +118,33 @@ inline double MaxAbsOf(const nlohmann::json& v) {
   double m = 0;
   for (const auto& x : v) m = std::max(m, std::abs(x.get<double>()));
   return m;
+}
+
+// The SciPy hybrid references (tests/data/*_reference.py) list a case's switches as "events",
+// each naming its "element": their count per class, class_of(element) in [0, classes).
+template <typename F>
+std::vector<int> CountReferenceEvents(const nlohmann::json& events, int classes, F class_of) {
+  std::vector<int> n(static_cast<size_t>(classes), 0);
+  for (const auto& e : events) ++n.at(static_cast<size_t>(class_of(e.at("element").template get<std::string>())));
+  return n;
+}
+
+// The largest |value(k) - want_i| over a reference's sample times t_i, k the sample of t_i on the
+// trajectory's grid of step dt (a failure, and infinity, when the grid does not hold t_i).
+template <typename F>
+double WorstOnReferenceSamples(const sim::Trajectory& tr, const nlohmann::json& t, const nlohmann::json& want, F value,
+                               double dt = 1e-3) {
+  double worst = 0;
+  for (size_t i = 0; i < t.size(); ++i) {
+    const double ti = t[i].get<double>();
+    const int k = static_cast<int>(std::lround(ti / dt));
+    if (k < 0 || k >= tr.num_samples() || std::abs(tr.t(k) - ti) > 1e-12) {
+      ADD_FAILURE() << "the trajectory has no sample at the reference's t = " << ti;
+      return INFINITY;
+    }
+    worst = std::max(worst, std::abs(value(k) - want[i].get<double>()));
+  }
+  return worst;
 }
 
 }  // namespace gaintune::testing

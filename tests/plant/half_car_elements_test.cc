@@ -171,13 +171,10 @@ TEST(HalfCarElements, CvodeMatchesTheScipyHybridReference) {
     EXPECT_EQ(r.status.engine, "cvode");
     EXPECT_NEAR(run.problem.scenarios.at(0).delayed->delay_s, c.at("delay_s").get<double>(), 1e-15);
     // Every switch of the reference is a root CVODE found (one restart each).
-    int element_events = 0, actuator_events = 0;
-    for (const Json& e : c.at("events")) {
-      const std::string el = e.at("element");
-      (el == "front_actuator" || el == "rear_actuator" ? actuator_events : element_events)++;
-    }
-    EXPECT_EQ(r.status.element_switches, element_events);
-    EXPECT_EQ(r.status.saturation_switches, actuator_events);
+    const std::vector<int> events = testing::CountReferenceEvents(
+        c.at("events"), 2, [](const std::string& el) { return el == "front_actuator" || el == "rear_actuator"; });
+    EXPECT_EQ(r.status.element_switches, events[0]);
+    EXPECT_EQ(r.status.saturation_switches, events[1]);
 
     const sim::Trajectory& tr = r.trajectory;
     const bool lag = !c.at("actuator_time_constant_s").is_null();
@@ -202,23 +199,14 @@ TEST(HalfCarElements, CvodeMatchesTheScipyHybridReference) {
       // 1e-6 of each signal's range (both sides at rtol 1e-10; what remains is where each puts
       // a switch, a few 1e-9 s apart, times the slope there).
       const double tol = 1e-6 * std::max(testing::MaxAbsOf(want), key[0] == 'u' || key[0] == 'A' ? 1.0 : 0.0);
-      double worst = 0;
-      for (size_t i = 0; i < t.size(); ++i) {
-        const int k = static_cast<int>(std::lround(t[i].get<double>() / 0.001));
-        ASSERT_NEAR(tr.t(k), t[i].get<double>(), 1e-12);
-        worst = std::max(worst, std::abs(offset + tr.Y(row, k) - want[i].get<double>()));
-      }
-      EXPECT_LE(worst, tol);
+      EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, want, [&](int k) { return offset + tr.Y(row, k); }), tol);
     }
     if (lag) {
       // The limited command, before the lag.
       ASSERT_EQ(tr.U.rows(), 2);
-      double worst = 0;
-      for (size_t i = 0; i < t.size(); ++i) {
-        const int k = static_cast<int>(std::lround(t[i].get<double>() / 0.001));
-        worst = std::max({worst, std::abs(tr.U(0, k) - c.at("u_f_N")[i].get<double>()),
-                          std::abs(tr.U(1, k) - c.at("u_r_N")[i].get<double>())});
-      }
+      const double worst =
+          std::max(testing::WorstOnReferenceSamples(tr, t, c.at("u_f_N"), [&](int k) { return tr.U(0, k); }),
+                   testing::WorstOnReferenceSamples(tr, t, c.at("u_r_N"), [&](int k) { return tr.U(1, k); }));
       EXPECT_LE(worst, 1e-6 * std::max(testing::MaxAbsOf(c.at("u_f_N")), testing::MaxAbsOf(c.at("u_r_N"))));
     }
     // Times at a bound, per axle, between CVODE's located switches: 1e-7 s per switch.

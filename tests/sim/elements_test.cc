@@ -51,10 +51,10 @@ TEST(ForceElements, CvodeMatchesTheScipyHybridReference) {
     ASSERT_TRUE(r.status.ok) << r.status.message;
     EXPECT_EQ(r.status.engine, "cvode");
     // Every switch of the reference is a root CVODE found (one restart each).
-    int element_events = 0, actuator_events = 0;
-    for (const Json& e : c.at("events")) (e.at("element") == "actuator" ? actuator_events : element_events)++;
-    EXPECT_EQ(r.status.element_switches, element_events);
-    EXPECT_EQ(r.status.saturation_switches, actuator_events);
+    const std::vector<int> events =
+        testing::CountReferenceEvents(c.at("events"), 2, [](const std::string& el) { return el == "actuator"; });
+    EXPECT_EQ(r.status.element_switches, events[0]);
+    EXPECT_EQ(r.status.saturation_switches, events[1]);
 
     const sim::Trajectory& tr = r.trajectory;
     const double Fs = 790 * 9.80665;
@@ -66,15 +66,12 @@ TEST(ForceElements, CvodeMatchesTheScipyHybridReference) {
     const double tol_x = 1e-6 * testing::MaxAbsOf(c.at("xw")), tol_f = 1e-6 * testing::MaxAbsOf(c.at("contact_force_N"));
     const double tol_u = 1e-6 * std::max(1.0, testing::MaxAbsOf(c.at("u_N")));
     const auto& t = c.at("t");
-    for (size_t i = 0; i < t.size(); ++i) {
-      const int k = static_cast<int>(std::lround(t[i].get<double>() / 0.001));
-      ASSERT_NEAR(tr.t(k), t[i].get<double>(), 1e-12);
-      EXPECT_NEAR(tr.Y(xs, k), c.at("xs")[i].get<double>(), tol_x) << "t = " << tr.t(k);
-      EXPECT_NEAR(tr.Y(xw, k), c.at("xw")[i].get<double>(), tol_x) << "t = " << tr.t(k);
-      EXPECT_NEAR(tr.Y(y, k), c.at("y")[i].get<double>(), tol_x) << "t = " << tr.t(k);
-      EXPECT_NEAR(Fs + tr.Y(ft, k), c.at("contact_force_N")[i].get<double>(), tol_f) << "t = " << tr.t(k);
-      EXPECT_NEAR(tr.Y(u, k), c.at("u_N")[i].get<double>(), tol_u) << "t = " << tr.t(k);
-    }
+    auto row = [&](int r0, double offset) { return [&tr, r0, offset](int k) { return offset + tr.Y(r0, k); }; };
+    EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, c.at("xs"), row(xs, 0)), tol_x) << "xs";
+    EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, c.at("xw"), row(xw, 0)), tol_x) << "xw";
+    EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, c.at("y"), row(y, 0)), tol_x) << "y";
+    EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, c.at("contact_force_N"), row(ft, Fs)), tol_f) << "contact force";
+    EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, c.at("u_N"), row(u, 0)), tol_u) << "u";
     // The contact force never pulls.
     EXPECT_GE(Fs + tr.Y.row(ft).minCoeff(), c.at("tyre_lift_off").get<bool>() ? -1e-9 : -INFINITY);
     ASSERT_TRUE(r.min_tyre_load_N && r.airborne_time_s);

@@ -66,14 +66,11 @@ TEST(HydraulicActuator, CvodeMatchesTheScipyHybridReference) {
     EXPECT_NEAR(pb.controller.hydraulic->velocity_gain_s, c.at("hydraulic").at("kv").get<double>(),
                 1e-15 * c.at("hydraulic").at("kv").get<double>());
     // Every switch of the reference is a root CVODE found.
-    int spool = 0, actuator = 0, contact = 0;
-    for (const Json& e : c.at("events")) {
-      const std::string el = e.at("element");
-      (el == "spool_sign" ? spool : el == "actuator" ? actuator : contact)++;
-    }
-    EXPECT_EQ(r.status.spool_reversals, spool);
-    EXPECT_EQ(r.status.saturation_switches, actuator);
-    EXPECT_EQ(r.status.element_switches, contact);
+    const std::vector<int> events = testing::CountReferenceEvents(
+        c.at("events"), 3, [](const std::string& el) { return el == "spool_sign" ? 0 : el == "actuator" ? 1 : 2; });
+    EXPECT_EQ(r.status.spool_reversals, events[0]);
+    EXPECT_EQ(r.status.saturation_switches, events[1]);
+    EXPECT_EQ(r.status.element_switches, events[2]);
 
     const sim::Trajectory& tr = r.trajectory;
     const plant::StateSpace& P = pb.plant;
@@ -104,14 +101,7 @@ TEST(HydraulicActuator, CvodeMatchesTheScipyHybridReference) {
       const Json& want = c.at(s.key);
       // 1e-6 of each signal's range (both sides at rtol 1e-10; what remains is where each puts
       // a switch, a few 1e-9 s apart, times the slope there).
-      const double tol = 1e-6 * testing::MaxAbsOf(want);
-      double worst = 0;
-      for (size_t i = 0; i < t.size(); ++i) {
-        const int k = static_cast<int>(std::lround(t[i].get<double>() / 0.001));
-        ASSERT_NEAR(tr.t(k), t[i].get<double>(), 1e-12);
-        worst = std::max(worst, std::abs(s.value(k) - want[i].get<double>()));
-      }
-      EXPECT_LE(worst, tol);
+      EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, want, s.value), 1e-6 * testing::MaxAbsOf(want));
     }
     ASSERT_TRUE(r.airborne_time_s && r.min_tyre_load_N);
     if (c.at("tyre_lift_off").get<bool>()) {
