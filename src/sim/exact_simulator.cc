@@ -339,6 +339,26 @@ void FillInput(const road::Signal& input, Trajectory* traj) {
   }
 }
 
+// s'(t_k) alone, as FillInput gives it (the selective path's d1 term needs no s).
+void FillDerivative(const road::Signal& input, Trajectory* traj) {
+  const int K = traj->num_samples();
+  traj->ds.resize(K);
+  const auto& pieces = input.pieces();
+  const int P = static_cast<int>(pieces.size());
+  const double* t = traj->t.data();
+  double* ds = traj->ds.data();
+  int piece = 0;
+  for (int k = 0; k < K; ++k) {
+    if (P == 0 || t[k] < 0) {
+      ds[k] = 0;
+      continue;
+    }
+    while (piece + 1 < P && pieces[piece + 1].start_s <= t[k]) ++piece;
+    const road::SignalPiece& p = pieces[piece];
+    ds[k] = p.amplitude == 0 ? p.c1 : road::PieceDerivative(p, t[k]);
+  }
+}
+
 }  // namespace
 
 void ExactSimulator::Cache::PartialStep(const road::SignalPiece& p, double t, double h, Eigen::VectorXd* xi) {
@@ -792,12 +812,12 @@ SimulationStatus ExactSimulator::SimulateRows(const LoopModel& model, const road
     return st;
   }
   // The d1 s' term (outputs with feed-through of the input's rate).
+  traj->s.resize(0);
   if (ry > 0 && !(c.d1_rows.array() == 0).all()) {
-    FillInput(input, traj);
+    FillDerivative(input, traj);
     for (int i = 0; i < ry; ++i)
       if (c.d1_rows(i) != 0) traj->Y.row(i) += c.d1_rows(i) * traj->ds.transpose();
   } else {
-    traj->s.resize(0);
     traj->ds.resize(0);
   }
   return st;
