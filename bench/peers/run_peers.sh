@@ -34,9 +34,13 @@ $pin "$build/gaintune_micro_bench" --problem "$here/peer_objective.json" --bench
   --benchmark_repetitions="$reps" --benchmark_report_aggregates_only=true --benchmark_format=json \
   >"$out/gaintune_peer_objective.json"
 echo "running gaintune tune on the peers' objective (5 runs per tuner)..." >&2
+# One tuner per run: the job runs its designs' pipelines at once, and on one pinned core three
+# tuners would share it, each one's wall time counting the others'.
 for i in 1 2 3 4 5; do
-  $pin "$build/gaintune" tune "$here/peer_objective.json" --design nelder_mead_standard --design nelder_mead \
-    --design crs2 --out "$tmp/run$i" --quiet >/dev/null
+  for design in nelder_mead_standard nelder_mead crs2; do
+    $pin "$build/gaintune" tune "$here/peer_objective.json" --design "$design" --out "$tmp/run${i}_$design" \
+      --quiet >/dev/null
+  done
 done
 /usr/bin/python3 - "$tmp" >"$out/gaintune_tune.json" <<'PY'
 import json, os, statistics, sys
