@@ -199,7 +199,8 @@ TEST(HalfCarElements, CvodeMatchesTheScipyHybridReference) {
       // 1e-6 of each signal's range (both sides at rtol 1e-10; what remains is where each puts
       // a switch, a few 1e-9 s apart, times the slope there).
       const double tol = 1e-6 * std::max(testing::MaxAbsOf(want), key[0] == 'u' || key[0] == 'A' ? 1.0 : 0.0);
-      EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, want, [&](int k) { return offset + tr.Y(row, k); }), tol);
+      const int r0 = row;  // a structured binding is not captured in C++17
+      EXPECT_LE(testing::WorstOnReferenceSamples(tr, t, want, [&](int k) { return offset + tr.Y(r0, k); }), tol);
     }
     if (lag) {
       // The limited command, before the lag.
